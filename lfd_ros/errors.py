@@ -1,0 +1,39 @@
+"""Typed exceptions of lfd_ros.
+
+Every error names the file, topic, joint, frame, demonstration or field that is wrong
+and says what is wrong, in one line, so the CLI can print it without a traceback and a
+node can log it and keep its last good state.
+"""
+
+from __future__ import annotations
+
+
+class LfdError(Exception):
+    """Base class of every error lfd_ros raises on bad input."""
+
+
+class BagError(LfdError):
+    """A bag path is missing, holds no bag, or cannot be read (truncated or corrupt)."""
+
+
+class TopicNotFoundError(BagError, KeyError):
+    """A requested topic is not in the bag; the message lists the topics that are."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class UnsupportedMessageTypeError(BagError, TypeError):
+    """A topic's message type cannot be read as demonstrations."""
+
+
+class MissingNameError(LfdError, KeyError):
+    """A requested joint, dimension or TF frame is not present in the data."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class DemonstrationError(LfdError, ValueError):
+    """A demonstration's samples are invalid: empty, too short, NaN/inf, non-monotonic time,
+    or arrays whose shapes do not agree."""

@@ -1,0 +1,117 @@
+"""Regression of DMP weights on forcing-term targets.
+
+The forcing term is linear in the weights: ``f_t = φ_t · w`` with features
+``φ_{t,i} = x_t ψ̄_i(x_t)`` (normalised activations times the phase). Given targets
+``F`` (T, D) — the demonstrated forcing divided by the amplitude factor, see
+:mod:`lfd_ros.models.dmp` — two estimators are offered:
+
+* **ridge** (default): ``(Φᵀ Φ / T + λ I) w = Φᵀ F / T``, solved by Cholesky (never an
+  inverse); dense for N ≤ 256, banded otherwise (the bases are local, so ``Φᵀ Φ`` is banded
+  with bandwidth ``n_window − 1``): O(T n² + N n²), finite for any N thanks to λ > 0.
+* **lwr**: locally weighted regression, one independent weighted least-squares problem per
+  basis, the reference paper's eq. (5) written as in Ijspeert et al. 2013 (the paper's
+  ``q_t`` is the phase term ``s_t = x_t (g − y0)``)::
+
+      J_i = Σ_t ψ_i(x_t) (f_t − w_i s_t)²   ⇒   w_i = sᵀ Γ_i f / sᵀ Γ_i s,  Γ_i = diag ψ_i(x_t)
+
+  evaluated in the log domain per basis (each ψ_i is divided by its largest value over the
+  samples), so a basis far from every sample — e.g. 100 000 bases for 1001 samples — gets
+  the value of its nearest samples instead of 0/0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve, solveh_banded
+
+from lfd_ros.models.bases import LOG_CUTOFF, PhaseBasis
+
+FloatArray = NDArray[np.float64]
+
+#: Largest number of weights solved with a dense Cholesky factorisation.
+DENSE_MAX = 256
+
+
+def ridge_weights(
+    basis: PhaseBasis, log_phase: FloatArray, targets: FloatArray, regularization: float
+) -> FloatArray:
+    """Ridge-regression weights, shape (N, D).
+
+    Parameters
+    ----------
+    basis : PhaseBasis
+    log_phase : ndarray, shape (T,)
+        ``ln x_t`` of the samples.
+    targets : ndarray, shape (T, D)
+        ``F_t`` to fit with ``x_t Σ_i ψ̄_i(x_t) w_i``.
+    regularization : float
+        λ > 0 of the per-sample-averaged objective ``‖F − Φ w‖² / T + λ ‖w‖²``.
+    """
+    n_samples = log_phase.shape[0]
+    start, values = basis.activations(log_phase)
+    values = values * np.exp(log_phase)[:, None]  # features φ = x ψ̄
+    n, width = basis.n_bases, basis.n_window
+    columns = start[:, None] + np.arange(width)
+    if n <= DENSE_MAX:
+        design = np.zeros((n_samples, n))
+        design[np.arange(n_samples)[:, None], columns] = values
+        gram = design.T @ design
+        rhs = design.T @ targets
+        gram.flat[:: n + 1] += regularization * n_samples
+        return cho_solve(cho_factor(gram, lower=False, check_finite=False), rhs)
+    # Banded normal equations, upper form: band[width − 1 + i − j, j] = G[i, j], i ≤ j.
+    band = np.zeros((width, n))
+    for offset in range(width):
+        products = values[:, : width - offset] * values[:, offset:]
+        cols = columns[:, offset:]
+        band[width - 1 - offset] += np.bincount(
+            cols.ravel(), weights=products.ravel(), minlength=n
+        )
+    band[width - 1] += regularization * n_samples
+    flat = columns.ravel()
+    rhs = np.column_stack([
+        np.bincount(flat, weights=(values * target[:, None]).ravel(), minlength=n)
+        for target in targets.T
+    ])
+    return solveh_banded(band, rhs, lower=False, check_finite=False)
+
+
+def lwr_weights(basis: PhaseBasis, log_phase: FloatArray, targets: FloatArray) -> FloatArray:
+    """Locally weighted regression weights, shape (N, D).
+
+    ``w_i = Σ_t ψ_i(x_t) x_t F_t / Σ_t ψ_i(x_t) x_t²`` with un-normalised ``ψ_i`` as in
+    Ijspeert et al. 2013, evaluated per basis over the samples whose activation is within
+    ``exp(−LOG_CUTOFF)`` of the basis' largest one.
+    """
+    order = np.argsort(-log_phase, kind="stable")  # increasing time ⇒ decreasing phase
+    phase = np.exp(log_phase[order])[::-1]  # increasing phase
+    values = targets[order][::-1]
+    centres, widths = basis.centres, basis.widths
+    n_samples = phase.shape[0]
+    # Nearest sample of each centre, then the samples whose activation is not negligible.
+    if n_samples == 1:
+        nearest_distance = np.abs(phase[0] - centres)
+    else:
+        right = np.clip(np.searchsorted(phase, centres), 1, n_samples - 1)
+        nearest_distance = np.minimum(
+            np.abs(phase[right] - centres), np.abs(phase[right - 1] - centres)
+        )
+    reach = np.sqrt(nearest_distance**2 + LOG_CUTOFF / widths)
+    low = np.searchsorted(phase, centres - reach, side="left")
+    high = np.searchsorted(phase, centres + reach, side="right")
+    high = np.maximum(high, low + 1)
+    low = np.minimum(low, n_samples - 1)
+    length = int((high - low).max())
+    index = low[:, None] + np.arange(length)
+    valid = index < high[:, None]
+    index = np.minimum(index, n_samples - 1)
+    distance = phase[index] - centres[:, None]
+    log_psi = -widths[:, None] * distance * distance
+    log_psi = np.where(valid, log_psi, -np.inf)
+    log_psi -= log_psi.max(axis=1, keepdims=True)
+    psi = np.exp(log_psi)  # (N, L), largest entry of each row is 1
+    x = phase[index]
+    numerator = np.einsum("nl,nld->nd", psi * x, values[index])
+    denominator = np.einsum("nl,nl->n", psi, x * x)
+    return numerator / denominator[:, None]

@@ -1,0 +1,82 @@
+"""The `lfd` command line: inspect output, the main job, and bad input (one line, exit 2,
+no traceback)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lfd_ros.cli import main
+
+BUNDLED = Path(__file__).resolve().parents[1] / "bags"
+
+
+def test_inspect_prints_topics_rates_and_demonstrations(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["inspect", str(BUNDLED / "arm_7dof"), "--joints", "panda_joint1"]) == 0
+    out = capsys.readouterr().out
+    assert "/joint_states" in out and "sensor_msgs/msg/JointState" in out
+    assert "7582" in out  # message count
+    rate = next(line for line in out.splitlines() if "/joint_states  " in line).split()[-2]
+    assert 495 < float(rate) < 505
+    assert "demonstrations on /joint_states (split on gaps > 0.5 s): 5" in out
+    assert "dimensions panda_joint1\n" in out
+
+
+def test_inspect_every_bundled_bag(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["inspect", *map(str, sorted(BUNDLED.iterdir()))]) == 0
+    out = capsys.readouterr().out
+    assert out.count("demonstrations on") == 4
+    assert "transforms: world->base_link (static), base_link->tool0" in out
+    assert "demonstrations on /stylus/point (split on gaps > 0.5 s): 7" in out
+
+
+def test_inspect_tf_chain(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["inspect", str(BUNDLED / "reach_3d"), "--topic", "/tf",
+            "--parent-frame", "world", "--child-frame", "tool0"]
+    assert main(args) == 0
+    assert "demonstrations on /tf (split on gaps > 0.5 s): 5" in capsys.readouterr().out
+
+
+def test_demo_summarises_the_bundled_bags(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo"]) == 0
+    out = capsys.readouterr().out
+    for name in ("planar_c_shape", "planar_s_shape", "reach_3d", "arm_7dof"):
+        assert f"{name}:" in out
+    assert "7 demonstrations on /stylus/point" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["inspect", "missing_bag"], "missing_bag: no such file or folder"),
+        (["inspect", str(BUNDLED / "arm_7dof"), "--topic", "/pose"],
+         "topic '/pose' is not in the bag; topics: /demonstration_active"),
+        (["inspect", str(BUNDLED / "arm_7dof"), "--joints", "elbow"],
+         "no joint or dimension named elbow"),
+        (["inspect", str(BUNDLED / "reach_3d"), "--topic", "/tf"],
+         "needs a parent and a child frame"),
+        (["inspect", str(BUNDLED / "arm_7dof"), "--split", "marker"], "needs marker_topic"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lfd: error: ") and message in err
+    assert err.count("\n") == 1
+
+
+def test_installed_command_has_no_traceback_on_bad_input(tmp_path: Path) -> None:
+    lfd = Path(sys.executable).parent / "lfd"
+    assert lfd.exists(), "the lfd console script is installed next to the interpreter"
+    corrupt = tmp_path / "broken.mcap"
+    corrupt.write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 50)
+    result = subprocess.run([str(lfd), "inspect", str(corrupt)], capture_output=True, text=True,
+                            timeout=120, check=False)
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert "broken.mcap: cannot open the bag, it is truncated or corrupt" in result.stderr
