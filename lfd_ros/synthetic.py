@@ -48,6 +48,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lfd_ros import quaternion
 from lfd_ros.demonstration import Demonstration, Source
 
 FloatArray = NDArray[np.float64]
@@ -245,39 +246,14 @@ def lay_out(demos: Sequence[Demonstration], gap_s: float = 1.0,
 # --------------------------------------------------------------------------- quaternions
 
 
-def _quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product of (..., 4) quaternions in (x, y, z, w) order."""
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ], axis=-1)
-
-
 def _quat_from_rotvec(rotvec: FloatArray) -> FloatArray:
     """Unit quaternions (..., 4) (x, y, z, w) from rotation vectors (..., 3), rad."""
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    # sin(half) / angle, with its limit 1/2 at angle 0
-    scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
-    return np.concatenate([rotvec * scale, np.cos(half)], axis=-1)
+    return quaternion.exp(0.5 * rotvec)
 
 
 def _quat_to_rotvec(q: FloatArray) -> FloatArray:
     """Rotation vectors (..., 3) of unit quaternions (..., 4), shortest rotation."""
-    q = np.where(q[..., 3:] < 0, -q, q)
-    vec = q[..., :3]
-    sin_half = np.linalg.norm(vec, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(sin_half, q[..., 3:])
-    scale = np.where(sin_half > 1e-12, angle / np.where(sin_half > 1e-12, sin_half, 1.0), 2.0)
-    return vec * scale
-
-
-def _quat_conjugate(q: FloatArray) -> FloatArray:
-    return q * np.array([-1.0, -1.0, -1.0, 1.0])
+    return 2.0 * quaternion.log(np.where(q[..., 3:] < 0, -q, q))
 
 
 # --------------------------------------------------------------------------- planar
@@ -465,11 +441,11 @@ def reach_3d(
         axis = gen.normal(size=3)
         axis /= np.linalg.norm(axis)
         angle = np.deg2rad(gen.uniform(30.0, 60.0))
-        start_q = _quat_multiply(_quat_from_rotvec(angle * axis), goal_q)
-        relative = _quat_to_rotvec(_quat_multiply(_quat_conjugate(start_q), goal_q))
+        start_q = quaternion.multiply(_quat_from_rotvec(angle * axis), goal_q)
+        relative = _quat_to_rotvec(quaternion.multiply(quaternion.conjugate(start_q), goal_q))
         twist = gen.normal(0.0, 0.005, size=(_MODES.size, 3))
-        orientation = _quat_multiply(
-            _quat_multiply(start_q, _quat_from_rotvec(s[:, None] * relative)),
+        orientation = quaternion.multiply(
+            quaternion.multiply(start_q, _quat_from_rotvec(s[:, None] * relative)),
             _quat_from_rotvec(_deviation(s, twist)),
         )
 
