@@ -44,6 +44,9 @@ setup(
     entry_points={
         "console_scripts": [
             "lfd = lfd_ros.cli:main",
+            "learner = lfd_ros.nodes.learner:main",
+            "generator = lfd_ros.nodes.generator:main",
+            "sim_robot = lfd_ros.nodes.sim_robot:main",
         ],
     },
 )

@@ -264,18 +264,6 @@ def _check_type(path: Path, topic: str, msgtype: str, allowed: Sequence[str]) ->
         )
 
 
-def _select(names: tuple[str, ...], wanted: Sequence[str] | None, where: str) -> list[int]:
-    if wanted is None:
-        return list(range(len(names)))
-    missing = [name for name in wanted if name not in names]
-    if missing:
-        raise MissingNameError(
-            f"{where}: no {'joint' if len(missing) == 1 else 'joints'} or dimension named "
-            f"{', '.join(missing)}; available: {', '.join(names)}"
-        )
-    return [names.index(name) for name in wanted]
-
-
 def _recording(
     times: list[float],
     rows: list[FloatArray] | FloatArray,
@@ -300,23 +288,20 @@ def _read_joint_states(
     times: list[float] = []
     rows: list[FloatArray] = []
     velocity_rows: list[FloatArray] | None = []
-    names: tuple[str, ...] | None = None
-    index: list[int] = []
-    message_names: list[str] | None = None
+    select: conv.JointStateSelector | None = None
     for connection, timestamp, raw in reader.messages(connections):
         msg = reader.deserialize(raw, connection.msgtype)
-        if msg.name != message_names:  # joint order may change between messages
-            message_names = list(msg.name)
-            names = tuple(joints) if joints is not None else tuple(message_names)
-            index = _select(tuple(message_names), names, f"{where} at t={timestamp * 1e-9:.3f} s")
-        positions, velocities = conv.joint_state_to_arrays(msg, index)
+        if select is None:  # default: every joint of the first message, in its order
+            select = conv.JointStateSelector(joints or list(msg.name), where)
+        positions, velocities = select(msg)
         times.append(_sample_time(msg, timestamp))
         rows.append(positions)
         if velocity_rows is not None and velocities is not None:
             velocity_rows.append(velocities)
         else:
             velocity_rows = None
-    return _recording(times, rows, velocity_rows, names or (), "", where)
+    names = select.names if select is not None else ()
+    return _recording(times, rows, velocity_rows, names, "", where)
 
 
 def _read_stamped(

@@ -10,12 +10,15 @@ Pose vectors are ``(x, y, z, qx, qy, qz, qw)``: metres and a unit quaternion in 
 
 from __future__ import annotations
 
+import array
 import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from lfd_ros.errors import MissingNameError
 
 FloatArray = NDArray[np.float64]
 MessageTypes = Mapping[str, Any]
@@ -96,6 +99,68 @@ def joint_state_to_arrays(
 def multi_array_to_array(msg: Any) -> FloatArray:
     """``std_msgs/Float64MultiArray`` → its data, shape (D,) (after ``data_offset``)."""
     return np.asarray(msg.data, dtype=np.float64)[msg.layout.data_offset :]
+
+
+class JointStateSelector:
+    """Picks named joints, in a fixed order, out of ``sensor_msgs/JointState`` messages.
+
+    The index into ``msg.name`` is cached while the publisher keeps its joint order, so a
+    control loop pays for the name look-up only when the order changes.
+
+    Raises
+    ------
+    MissingNameError
+        A wanted joint is not in the message (names it and the joints that are).
+    """
+
+    def __init__(self, names: Sequence[str], where: str = "JointState") -> None:
+        self.names = tuple(names)
+        self.where = where
+        self._message_names: list[str] | None = None
+        self._index: list[int] = []
+
+    def __call__(self, msg: Any) -> tuple[FloatArray, FloatArray | None]:
+        """Positions (J,) and velocities (J,) or None of the wanted joints."""
+        if msg.name != self._message_names:
+            available = list(msg.name)
+            missing = [n for n in self.names if n not in available]
+            if missing:
+                raise MissingNameError(
+                    f"{self.where}: no joint named {', '.join(missing)}; "
+                    f"joints: {', '.join(available)}"
+                )
+            self._index = [available.index(n) for n in self.names]
+            self._message_names = available
+        return joint_state_to_arrays(msg, self._index)
+
+
+def pose_index(names: Sequence[str], where: str = "pose") -> list[int]:
+    """Positions of ``names`` in :data:`POSE_NAMES` (a planar model uses ``x, y``)."""
+    missing = [n for n in names if n not in POSE_NAMES]
+    if missing:
+        raise MissingNameError(
+            f"{where}: {', '.join(missing)} is not a pose dimension "
+            f"({', '.join(POSE_NAMES)})"
+        )
+    return [POSE_NAMES.index(n) for n in names]
+
+
+def float64_sequence(values: ArrayLike) -> array.array[float]:
+    """Values as ``array.array('d')``: what rclpy takes fastest for a float64[] field."""
+    return array.array("d", np.asarray(values, dtype=np.float64).tobytes())
+
+
+def fill_pose(pose: Any, vector: ArrayLike) -> None:
+    """Write a (7,) pose vector into a ``geometry_msgs/Pose`` in place."""
+    x, y, z, qx, qy, qz, qw = (float(v) for v in np.asarray(vector, dtype=np.float64))
+    pose.position.x, pose.position.y, pose.position.z = x, y, z
+    pose.orientation.x, pose.orientation.y = qx, qy
+    pose.orientation.z, pose.orientation.w = qz, qw
+
+
+def fill_vector3(vector3: Any, xyz: ArrayLike) -> None:
+    """Write (3,) values into a ``geometry_msgs/Vector3`` (or Point) in place."""
+    vector3.x, vector3.y, vector3.z = (float(v) for v in np.asarray(xyz, dtype=np.float64))
 
 
 # --------------------------------------------------------------------------- building

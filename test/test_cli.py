@@ -55,7 +55,7 @@ def test_demo_summarises_the_bundled_bags(capsys: pytest.CaptureFixture[str]) ->
         (["inspect", str(BUNDLED / "arm_7dof"), "--topic", "/pose"],
          "topic '/pose' is not in the bag; topics: /demonstration_active"),
         (["inspect", str(BUNDLED / "arm_7dof"), "--joints", "elbow"],
-         "no joint or dimension named elbow"),
+         "no joint named elbow; joints: panda_joint1"),
         (["inspect", str(BUNDLED / "reach_3d"), "--topic", "/tf"],
          "needs a parent and a child frame"),
         (["inspect", str(BUNDLED / "arm_7dof"), "--split", "marker"], "needs marker_topic"),

@@ -1,0 +1,541 @@
+"""Generator node: runs a motion model at a fixed rate from the robot's measured state and
+publishes commands that ros2_control, MoveIt Servo or Cartesian controllers accept.
+
+Each tick (``rate_hz``, default 100, up to 1000): take the newest state, step the model
+(SEDS/GMR: ``ẋ = f(x − x*)``; DMP: phase-driven with phase stopping on tracking error),
+pass the velocity through the safety layer (:mod:`lfd_ros.safety`), publish. Within the
+goal tolerance it publishes zero once, sets ``~/motion_done`` and stops.
+
+Inputs: the model (``model_topic``, a ``std_msgs/String`` with the model JSON, latched;
+or ``model_file``), the state (``state_source``: ``joint_state`` — ``sensor_msgs/JointState``
+by joint name; ``pose`` — ``geometry_msgs/PoseStamped``; ``tf`` — ``base_frame`` →
+``tip_frame``), a goal override ``~/goal`` (``std_msgs/Float64MultiArray``, one value per
+model dimension), and ``~/start`` / ``~/stop`` (``std_srvs/Trigger``).
+
+Outputs (``outputs``, one or more):
+
+======================  ==========================================  ==========================
+name                    message, topic parameter                    for
+======================  ==========================================  ==========================
+``velocity_commands``   Float64MultiArray, ``command_topic``        ros2_control velocity
+                        (values in ``controller_joints`` order,     controllers
+                        0 for joints the model lacks)
+``position_commands``   Float64MultiArray, ``position_command_``    ros2_control position
+                        ``topic``                                   controllers
+``twist``               TwistStamped, ``twist_topic``               MoveIt Servo
+``pose``                PoseStamped, ``pose_topic``                 cartesian_controllers
+``joint_state``         JointState, ``joint_state_topic``           a desired-state monitor
+======================  ==========================================  ==========================
+
+Safety: no NaN or inf is ever published (zero instead, logged); a watchdog commands zero
+while the state is older than ``state_timeout``; zero on stop and on shutdown; a model
+whose dimension names do not match the state is rejected and the previous model kept;
+a new model takes over from the current state and command (hot swap) within the
+acceleration limit. Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
+motion, for models with x/y/z dimensions) and ``/diagnostics`` (achieved rate and tick
+time statistics, once a second).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Path
+from numpy.typing import NDArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from lfd_ros import conversions as conv
+from lfd_ros import quaternion
+from lfd_ros.errors import LfdError
+from lfd_ros.models.base import MotionModel
+from lfd_ros.models.serialization import load_model, model_from_json
+from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of, subset_of
+from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
+from lfd_ros.nodes.tf_listener import TransformListener
+from lfd_ros.rollout import reproduce
+from lfd_ros.safety import SafetyFilter, SafetyLimits
+
+FloatArray = NDArray[np.float64]
+OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state")
+STATE_SOURCES = ("joint_state", "pose", "tf")
+STRINGS = Parameter.Type.STRING_ARRAY
+DOUBLES = Parameter.Type.DOUBLE_ARRAY
+
+SPECS = (
+    Spec("rate_hz", 100.0, "control rate, Hz", read_only=True,
+         check=in_range(0.0, 1000.0, low_open=True)),
+    Spec("model_topic", "/learner/model", "std_msgs/String topic carrying the model JSON",
+         read_only=True),
+    Spec("model_file", "", "model JSON file to load at start ('' = wait for model_topic)",
+         read_only=True),
+    Spec("state_source", "joint_state", "joint_state | pose | tf", read_only=True,
+         check=one_of(*STATE_SOURCES)),
+    Spec("state_topic", "/joint_states", "JointState or PoseStamped topic of the robot state",
+         read_only=True),
+    Spec("base_frame", "base_link", "state_source tf: frame the pose is expressed in",
+         read_only=True),
+    Spec("tip_frame", "tool0", "state_source tf: frame whose pose is the state",
+         read_only=True),
+    Spec("outputs", ["velocity_commands"], "one or more of " + ", ".join(OUTPUTS),
+         read_only=True, check=subset_of(*OUTPUTS), list_type=STRINGS),
+    Spec("command_topic", "/forward_velocity_controller/commands",
+         "velocity_commands: Float64MultiArray topic", read_only=True),
+    Spec("position_command_topic", "/forward_position_controller/commands",
+         "position_commands: Float64MultiArray topic", read_only=True),
+    Spec("controller_joints", [], "joint order of the controller ([] = the model's order)",
+         read_only=True, list_type=STRINGS),
+    Spec("twist_topic", "/servo_node/delta_twist_cmds", "twist: TwistStamped topic",
+         read_only=True),
+    Spec("twist_frame", "base_link", "twist: frame_id of the twist", read_only=True),
+    Spec("pose_topic", "~/target_pose", "pose: PoseStamped topic of the reference pose",
+         read_only=True),
+    Spec("pose_frame", "base_link", "pose: frame_id of the reference pose", read_only=True),
+    Spec("joint_state_topic", "~/desired_joint_states", "joint_state: desired-state topic",
+         read_only=True),
+    Spec("autostart", True, "start moving as soon as a model and a state are there"),
+    Spec("state_timeout", 0.1, "watchdog: command zero when the state is older, s",
+         check=in_range(0.0, 60.0, low_open=True)),
+    Spec("max_velocity", [], "per-dimension speed limit, units/s ([] none, one value all)",
+         list_type=DOUBLES),
+    Spec("max_acceleration", [], "per-dimension command change limit, units/s²",
+         list_type=DOUBLES),
+    Spec("workspace_lower", [], "lower workspace bound per dimension ([] = none)",
+         list_type=DOUBLES),
+    Spec("workspace_upper", [], "upper workspace bound per dimension ([] = none)",
+         list_type=DOUBLES),
+    Spec("speed_scaling", 1.0, "speed override in [0, 1]", check=in_range(0.0, 1.0)),
+)
+
+
+def _limits(values: dict[str, Any]) -> SafetyLimits:
+    def vector(name: str) -> list[float] | None:
+        return list(values[name]) or None
+
+    return SafetyLimits(
+        max_velocity=vector("max_velocity"),
+        max_acceleration=vector("max_acceleration"),
+        workspace_lower=vector("workspace_lower"),
+        workspace_upper=vector("workspace_upper"),
+        speed_scale=float(values["speed_scaling"]),
+    )
+
+
+def _validate(values: dict[str, Any]) -> None:
+    """Refuse limits that cannot hold for any model (non-positive, crossed bounds)."""
+    sizes = [len(values[name]) for name in
+             ("max_velocity", "max_acceleration", "workspace_lower", "workspace_upper")]
+    SafetyFilter(_limits(values), max([1, *sizes]))
+    lower, upper = values["workspace_lower"], values["workspace_upper"]
+    if lower and upper and len(lower) != len(upper):
+        raise ValueError("workspace_lower and workspace_upper need the same length")
+
+
+class TickStatistics:
+    """Tick start times and compute durations over the last ``window`` ticks."""
+
+    def __init__(self, window: int) -> None:
+        self.starts: deque[float] = deque(maxlen=window)
+        self.durations: deque[float] = deque(maxlen=window)
+
+    def add(self, start: float, duration: float) -> None:
+        """Record a tick that started at ``start`` (s, monotonic) and took ``duration`` s."""
+        self.starts.append(start)
+        self.durations.append(duration)
+
+    def achieved_rate(self) -> float:
+        """Ticks per second over the window (0 before two ticks)."""
+        if len(self.starts) < 2:
+            return 0.0
+        return (len(self.starts) - 1) / (self.starts[-1] - self.starts[0])
+
+    def duration_percentiles(self) -> tuple[float, float, float]:
+        """p50, p99 and max of the tick compute time, s."""
+        if not self.durations:
+            return 0.0, 0.0, 0.0
+        values = np.fromiter(self.durations, dtype=np.float64)
+        p50, p99 = np.percentile(values, [50, 99])
+        return float(p50), float(p99), float(values.max())
+
+
+class GeneratorNode(Node):
+    """Runs a :class:`~lfd_ros.models.base.MotionModel`; see the module docstring."""
+
+    def __init__(self, node_name: str = "generator", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        values = declare(self, SPECS, _validate)
+        self._values = values
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.rate_hz = float(values["rate_hz"])
+        self.period = 1.0 / self.rate_hz
+        self.model: MotionModel | None = None
+        self._safety: SafetyFilter | None = None
+        self._state_message: Any = None
+        self._state_received_at = -np.inf
+        self._extract: Any = None  # message -> state vector (D,) for the current model
+        #: "idle" (autostart may begin), "running", "done" (goal reached) or "stopped"
+        #: (by ~/stop: only ~/start moves again).
+        self.mode = "idle"
+        self.watchdog_active = False
+        self.nonfinite_count = 0
+        self._last_tick = None
+        self._statistics = TickStatistics(window=max(10, int(5 * self.rate_hz)))
+        self._outputs = tuple(values["outputs"])
+        self._controller_joints = tuple(values["controller_joints"])
+        self._create_io(values)
+        self._timer = self.create_timer(self.period, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+        if values["model_file"]:
+            model = load_model(values["model_file"])  # a bad file stops the node at start
+            self._accept_model(model, f"file {values['model_file']}")
+
+    # ------------------------------------------------------------------ set-up
+
+    def _create_io(self, values: dict[str, Any]) -> None:
+        source = values["state_source"]
+        self._tf: TransformListener | None = None
+        if source == "joint_state":
+            self.create_subscription(JointState, values["state_topic"], self._on_state, STATE_QOS)
+        elif source == "pose":
+            self.create_subscription(PoseStamped, values["state_topic"], self._on_state, STATE_QOS)
+        else:
+            self._tf = TransformListener(self)
+        self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
+        self.create_subscription(Float64MultiArray, "~/goal", self._on_goal, 10)
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self._outputs_publishers: dict[str, Any] = {}
+        topics = {
+            "velocity_commands": (Float64MultiArray, values["command_topic"]),
+            "position_commands": (Float64MultiArray, values["position_command_topic"]),
+            "twist": (TwistStamped, values["twist_topic"]),
+            "pose": (PoseStamped, values["pose_topic"]),
+            "joint_state": (JointState, values["joint_state_topic"]),
+        }
+        for output in self._outputs:
+            kind, topic = topics[output]
+            self._outputs_publishers[output] = self.create_publisher(kind, topic, COMMAND_QOS)
+        self._twist_frame = values["twist_frame"]
+        self._pose_frame = values["pose_frame"]
+        self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
+        self._path_publisher = self.create_publisher(Path, "~/path", MODEL_QOS)
+        self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
+        self._values = current_values(self, SPECS)
+        if self._safety is not None:
+            last = self._safety.last_command
+            self._safety = SafetyFilter(_limits(self._values), self._safety.n_dims)
+            self._safety.reset(last)
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_state(self, msg: Any) -> None:
+        self._state_message = msg
+        self._state_received_at = time.monotonic()
+
+    def _state_names(self) -> tuple[str, ...] | None:
+        """Dimension names the state input offers, when known."""
+        if self._values["state_source"] == "joint_state":
+            return None if self._state_message is None else tuple(self._state_message.name)
+        return conv.POSE_NAMES
+
+    def _extractor(self, names: tuple[str, ...]) -> Any:
+        source = self._values["state_source"]
+        if source == "joint_state":
+            select = conv.JointStateSelector(names, self._values["state_topic"])
+            return lambda msg: select(msg)[0]
+        index = conv.pose_index(names, f"state_source {source}")
+        if source == "pose":
+            return lambda msg: conv.pose_to_array(msg.pose)[index]
+        assert self._tf is not None
+        tf, base, tip = self._tf, self._values["base_frame"], self._values["tip_frame"]
+        return lambda _msg: tf.lookup(base, tip)[index]
+
+    def _check_outputs(self, names: tuple[str, ...]) -> None:
+        if "position_commands" in self._outputs and self._controller_joints:
+            missing = [j for j in self._controller_joints if j not in names]
+            if missing:
+                raise LfdError(f"controller joints {missing} are not dimensions of the model")
+        if {"twist", "pose"} & set(self._outputs):
+            conv.pose_index(names, "outputs twist/pose")
+
+    def _accept_model(self, model: MotionModel, origin: str) -> bool:
+        names = tuple(model.names_)
+        try:
+            available = self._state_names()
+            if available is not None and not set(names) <= set(available):
+                missing = sorted(set(names) - set(available))
+                raise LfdError(
+                    f"model dimensions {missing} are not in the state ({', '.join(available)})"
+                )
+            self._check_outputs(names)
+            extract = self._extractor(names)
+            safety = SafetyFilter(_limits(self._values), len(names))
+        except (LfdError, ValueError) as err:
+            self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
+                                    f"{'previous one' if self.model else 'no model'}")
+            return False
+        previous = self.model
+        if self._safety is not None and previous is not None and previous.names_ == model.names_:
+            safety.reset(self._safety.last_command)  # hot swap: continue from the last command
+        self.model, self._extract, self._safety = model, extract, safety
+        self.get_logger().info(f"model {type(model).__name__} {list(names)} from {origin}")
+        if self.mode == "running":
+            state = self._fresh_state()
+            if state is not None:
+                model.start(state, safety.last_command)
+                self._publish_preview(state)
+        elif self.mode == "done":
+            self.mode = "idle"
+        return True
+
+    def _on_model(self, msg: String) -> None:
+        try:
+            model = model_from_json(msg.data, f"topic {self._values['model_topic']}")
+        except (LfdError, ValueError) as err:
+            self.get_logger().error(f"rejected a model: {err}")
+            return
+        self._accept_model(model, f"topic {self._values['model_topic']}")
+
+    def _on_goal(self, msg: Float64MultiArray) -> None:
+        goal = np.asarray(msg.data, dtype=np.float64)
+        if self.model is None:
+            self.get_logger().error("goal ignored: no model yet")
+            return
+        if goal.shape != (self.model.n_dims,) or not np.isfinite(goal).all():
+            self.get_logger().error(
+                f"goal ignored: ~/goal needs {self.model.n_dims} finite values "
+                f"({', '.join(self.model.names_)}), got {goal.tolist()}"
+            )
+            return
+        self.model.set_goal(goal)
+        if self.mode == "done":
+            self.mode = "idle"
+        state = self._fresh_state()
+        if state is not None and self.mode == "running":
+            self._publish_preview(state)
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success, response.message = self._begin()
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.stop()
+        response.success, response.message = True, "stopped; zero commanded"
+        return response
+
+    # ------------------------------------------------------------------ running
+
+    def _fresh_state(self) -> FloatArray | None:
+        """The state for the current model, or None if missing, stale or invalid."""
+        if self._extract is None:
+            return None
+        if self._values["state_source"] == "tf":
+            assert self._tf is not None
+            self._state_received_at = self._tf.received_at
+        elif self._state_message is None:
+            return None
+        if time.monotonic() - self._state_received_at > self._values["state_timeout"]:
+            return None
+        try:
+            return np.asarray(self._extract(self._state_message), dtype=np.float64)
+        except LfdError as err:
+            self.get_logger().error(str(err), throttle_duration_sec=1.0)
+            return None
+
+    def _begin(self) -> tuple[bool, str]:
+        if self.model is None:
+            return False, "no model yet"
+        state = self._fresh_state()
+        if state is None or not np.isfinite(state).all():
+            return False, "no fresh, finite robot state yet"
+        assert self._safety is not None
+        self.model.start(state, self._safety.last_command)
+        self.mode = "running"
+        self._last_tick = None
+        self._done_publisher.publish(Bool(data=False))
+        self._publish_preview(state)
+        return True, "started"
+
+    def stop(self) -> None:
+        """Stop the motion and command zero; only ``~/start`` moves again."""
+        self.mode = "stopped"
+        self._publish_zero()
+
+    def on_shutdown(self) -> None:
+        """Command zero before the node goes away (called by the executable)."""
+        self._publish_zero()
+
+    def _tick(self) -> None:
+        started = time.perf_counter()
+        now = time.monotonic()
+        if self.model is None:
+            return
+        if self.mode != "running":
+            if not (self.mode == "idle" and self._values["autostart"] and self._begin()[0]):
+                return
+        assert self._safety is not None
+        state = self._fresh_state()
+        if state is None:
+            if not self.watchdog_active:
+                self.get_logger().warning(
+                    f"robot state older than {self._values['state_timeout']} s: commanding zero"
+                )
+            self.watchdog_active = True
+            self._publish_zero()
+            return
+        self.watchdog_active = False
+        if not np.isfinite(state).all():
+            self.nonfinite_count += 1
+            self.get_logger().error("robot state has NaN/inf: commanding zero",
+                                    throttle_duration_sec=1.0)
+            self._publish_zero()
+            return
+        dt = self.period if self._last_tick is None else min(now - self._last_tick,
+                                                              3.0 * self.period)
+        self._last_tick = now
+        result = self.model.step(state, dt)
+        command = self._safety.filter(state, result.velocity, dt)
+        reference = np.asarray(result.position, dtype=np.float64)
+        if self._safety.rejected_nonfinite or not np.isfinite(reference).all():
+            self.nonfinite_count += 1
+            self.get_logger().error("model produced NaN/inf: commanding zero",
+                                    throttle_duration_sec=1.0)
+            self._publish_zero()
+            return
+        if result.done:
+            self.mode = "done"
+            self._publish_zero()
+            self._done_publisher.publish(Bool(data=True))
+            self.get_logger().info("motion done: goal reached")
+        else:
+            self._publish(state, reference, command)
+        self._statistics.add(now, time.perf_counter() - started)
+
+    # ------------------------------------------------------------------ outputs
+
+    def _publish_zero(self) -> None:
+        if self.model is None:
+            return
+        zero = self._safety.stop() if self._safety is not None else np.zeros(self.model.n_dims)
+        state = self._fresh_state()
+        reference = state if state is not None and np.isfinite(state).all() else None
+        self._publish(reference, reference, zero, velocity_only=reference is None)
+
+    def _publish(
+        self,
+        state: FloatArray | None,
+        reference: FloatArray | None,
+        command: FloatArray,
+        velocity_only: bool = False,
+    ) -> None:
+        assert self.model is not None
+        names = self.model.names_
+        stamp = self.get_clock().now().to_msg()
+        for output, publisher in self._outputs_publishers.items():
+            if output == "velocity_commands":
+                publisher.publish(Float64MultiArray(data=conv.float64_sequence(
+                    self._in_controller_order(names, command))))
+            elif output == "twist":
+                publisher.publish(self._twist(names, state, command, stamp))
+            elif velocity_only or reference is None:
+                continue  # no valid reference to hold: position-type outputs stay silent
+            elif output == "position_commands":
+                publisher.publish(Float64MultiArray(data=conv.float64_sequence(
+                    self._in_controller_order(names, reference))))
+            elif output == "pose":
+                msg = PoseStamped()
+                msg.header.stamp, msg.header.frame_id = stamp, self._pose_frame
+                conv.fill_pose(msg.pose, self._pose_vector(names, reference))
+                publisher.publish(msg)
+            else:
+                msg = JointState(name=list(names))
+                msg.header.stamp = stamp
+                msg.position = conv.float64_sequence(reference)
+                msg.velocity = conv.float64_sequence(command)
+                publisher.publish(msg)
+
+    def _in_controller_order(self, names: tuple[str, ...], values: FloatArray) -> FloatArray:
+        if not self._controller_joints or self._controller_joints == names:
+            return values
+        lookup = dict(zip(names, values))
+        return np.array([lookup.get(joint, 0.0) for joint in self._controller_joints])
+
+    @staticmethod
+    def _pose_vector(names: tuple[str, ...], values: FloatArray) -> FloatArray:
+        pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+        pose[conv.pose_index(names)] = values
+        return pose
+
+    def _twist(
+        self, names: tuple[str, ...], state: FloatArray | None, command: FloatArray, stamp: Any
+    ) -> TwistStamped:
+        msg = TwistStamped()
+        msg.header.stamp, msg.header.frame_id = stamp, self._twist_frame
+        rates = np.zeros(7)
+        rates[conv.pose_index(names)] = command
+        conv.fill_vector3(msg.twist.linear, rates[:3])
+        if state is not None and all(q in names for q in conv.QUATERNION_NAMES):
+            q = self._pose_vector(names, state)[3:]
+            omega = 2.0 * quaternion.multiply(rates[3:], quaternion.conjugate(q))[:3]
+            conv.fill_vector3(msg.twist.angular, omega)  # ω = 2 q̇ ⊗ q̄ (base frame)
+        return msg
+
+    def _publish_preview(self, state: FloatArray) -> None:
+        if self.model is None or not {"x", "y"} <= set(self.model.names_):
+            return
+        times, path, _ = reproduce(self.model, state, max(self.period, 0.02), max_duration=30.0)
+        msg = Path()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self._pose_frame
+        for position in path[:: max(1, len(path) // 500)]:
+            pose = PoseStamped()
+            pose.header.frame_id = self._pose_frame
+            conv.fill_pose(pose.pose, self._pose_vector(self.model.names_, position))
+            msg.poses.append(pose)
+        self._path_publisher.publish(msg)
+
+    def statistics(self) -> dict[str, float]:
+        """Achieved rate (Hz) and tick compute time p50/p99/max (s) over the last 5 s."""
+        p50, p99, worst = self._statistics.duration_percentiles()
+        return {"achieved_rate_hz": self._statistics.achieved_rate(), "tick_p50_s": p50,
+                "tick_p99_s": p99, "tick_max_s": worst}
+
+    def _publish_diagnostics(self) -> None:
+        stats = self.statistics()
+        status = DiagnosticStatus(name=f"lfd_ros: {self.get_fully_qualified_name()}",
+                                  hardware_id="lfd_ros")
+        if self.nonfinite_count:
+            status.level, status.message = DiagnosticStatus.ERROR, "NaN/inf rejected"
+        elif self.watchdog_active:
+            status.level, status.message = DiagnosticStatus.WARN, "robot state stale"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, self.mode
+        status.values = [
+            KeyValue(key="achieved_rate_hz", value=f"{stats['achieved_rate_hz']:.1f}"),
+            KeyValue(key="target_rate_hz", value=f"{self.rate_hz:.1f}"),
+            KeyValue(key="tick_p50_us", value=f"{stats['tick_p50_s'] * 1e6:.1f}"),
+            KeyValue(key="tick_p99_us", value=f"{stats['tick_p99_s'] * 1e6:.1f}"),
+            KeyValue(key="tick_max_us", value=f"{stats['tick_max_s'] * 1e6:.1f}"),
+            KeyValue(key="model", value=type(self.model).__name__ if self.model else "none"),
+            KeyValue(key="nonfinite_rejected", value=str(self.nonfinite_count)),
+        ]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diagnostics.publish(array)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Executable ``generator``."""
+    from lfd_ros.nodes.runner import run
+
+    run(GeneratorNode, args)

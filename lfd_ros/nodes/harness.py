@@ -1,0 +1,132 @@
+"""A launch-free test harness: nodes in one rclpy executor, isolated per test.
+
+Each :class:`RosHarness` has its own ``rclpy.Context`` and ROS domain id (from
+``domain_coordinator`` when installed, so parallel test processes never see each other's
+messages), one executor that spins every node of the test, and waits on *conditions*
+(with generous timeouts) instead of sleeps:
+
+>>> with RosHarness() as ros:                                        # doctest: +SKIP
+...     sim = ros.add(SimRobotNode, parameter_overrides=[...])
+...     generator = ros.add(GeneratorNode, parameter_overrides=[...])
+...     assert ros.spin_until(lambda: generator.mode == "done", timeout=30)
+
+As a pytest fixture: ``pytest_plugins = ["lfd_ros.nodes.harness"]`` gives ``ros``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable, Iterator
+from typing import Any, TypeVar
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.subscription import Subscription
+
+NodeT = TypeVar("NodeT", bound=Node)
+
+
+@contextlib.contextmanager
+def unique_domain_id() -> Iterator[int]:
+    """A ROS domain id no other process of this machine uses meanwhile."""
+    try:
+        import domain_coordinator
+    except ImportError:  # pragma: no cover - domain_coordinator is a test dependency
+        import os
+
+        yield 1 + os.getpid() % 100
+        return
+    with domain_coordinator.domain_id() as domain_id:
+        yield domain_id
+
+
+class RosHarness:
+    """One context, one domain, one executor; see the module docstring."""
+
+    def __init__(self, domain_id: int | None = None) -> None:
+        self._domain = None if domain_id is not None else unique_domain_id()
+        self.domain_id = domain_id if domain_id is not None else self._domain.__enter__()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+
+    def add(self, factory: Callable[..., NodeT], *args: Any, **kwargs: Any) -> NodeT:
+        """Create a node in this harness's context and spin it with the others."""
+        node = factory(*args, context=self.context, **kwargs)
+        self.executor.add_node(node)
+        self.nodes.append(node)
+        return node
+
+    def node(self, name: str) -> Node:
+        """A plain helper node (for test publishers, subscriptions and clients)."""
+        return self.add(rclpy.create_node, name)
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float = 30.0) -> bool:
+        """Spin until ``condition()`` is true (True) or ``timeout`` seconds pass (False)."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for a while (to let something *not* happen, e.g. no command after stop)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_for_subscribers(self, publisher: Publisher, count: int = 1,
+                             timeout: float = 30.0) -> bool:
+        """Discovery: until ``publisher`` is matched by ``count`` subscriptions."""
+        return self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout)
+
+    def wait_for_publishers(self, subscription: Subscription, count: int = 1,
+                            timeout: float = 30.0) -> bool:
+        """Discovery: until ``subscription`` is matched by ``count`` publishers."""
+        return self.spin_until(lambda: subscription.get_publisher_count() >= count, timeout)
+
+    def call(self, node: Node, service_type: Any, name: str, request: Any = None,
+             timeout: float = 30.0) -> Any:
+        """Call a service from ``node`` and spin until the response (None on timeout)."""
+        client = node.create_client(service_type, name)
+        if not self.spin_until(client.service_is_ready, timeout):
+            return None
+        future = client.call_async(request if request is not None else service_type.Request())
+        self.spin_until(future.done, timeout)
+        return future.result() if future.done() else None
+
+    def shutdown(self) -> None:
+        """Destroy the nodes, shut the context down and free the domain id."""
+        for node in self.nodes:
+            shutdown = getattr(node, "on_shutdown", None)
+            if callable(shutdown) and self.context.ok():
+                shutdown()
+        self.executor.shutdown(timeout_sec=1.0)
+        for node in self.nodes:
+            node.destroy_node()
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+        if self._domain is not None:
+            self._domain.__exit__(None, None, None)
+
+    def __enter__(self) -> RosHarness:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()
+
+
+@pytest.fixture
+def ros() -> Iterator[RosHarness]:
+    """A fresh :class:`RosHarness` per test."""
+    harness = RosHarness()
+    try:
+        yield harness
+    finally:
+        harness.shutdown()

@@ -1,0 +1,156 @@
+"""Learner node: fits a DMP or SEDS model from demonstration bags and publishes it.
+
+Parameters (defaults in ``config/learner.yaml``) describe one :class:`FitConfig` of the
+shared pipeline (:mod:`lfd_ros.pipeline`, the same as ``lfd fit``). The node fits at
+start when ``bag_paths`` is set and ``fit_on_start`` is true, and on every ``~/fit``
+request (``std_srvs/Trigger``: success with the fit summary as JSON, or failure with the
+reason). Fitting runs on a worker thread; the executor keeps serving callbacks.
+
+The model is published on ``~/model`` (``std_msgs/String``, the model's JSON dict) with
+reliable + transient-local QoS and depth 1, so a generator started later still gets it.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from lfd_ros.errors import LfdError
+from lfd_ros.models.serialization import model_to_json
+from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
+from lfd_ros.nodes.qos import MODEL_QOS
+from lfd_ros.pipeline import MODEL_NAMES, OBJECTIVES, FitConfig, FitResult, fit
+from lfd_ros.preprocessing import Preprocessing
+
+STRINGS = Parameter.Type.STRING_ARRAY
+
+SPECS = (
+    Spec("bag_paths", [], "bags (rosbag2 folders, .mcap, .db3, .bag) or folders of bags",
+         list_type=STRINGS),
+    Spec("topic", "", "topic to read ('' = /joint_states, else the first readable one)"),
+    Spec("joints", [], "JointState joints to use, in order ([] = all)", list_type=STRINGS),
+    Spec("dims", [], "dimensions to keep by name, e.g. [x, y] ([] = all)", list_type=STRINGS),
+    Spec("parent_frame", "", "/tf: frame the pose is expressed in"),
+    Spec("child_frame", "", "/tf: frame whose pose is learned"),
+    Spec("split", "gap", "gap | marker | none: how a bag is cut into demonstrations",
+         check=one_of("gap", "marker", "none")),
+    Spec("max_gap", 0.5, "pause (s) that starts a new demonstration",
+         check=in_range(0.0, 1e6, low_open=True)),
+    Spec("marker_topic", "", "std_msgs/Bool start/stop topic for split=marker"),
+    Spec("model_type", "dmp", "dmp | cartesian_dmp | seds | gmr", check=one_of(*MODEL_NAMES)),
+    Spec("n_weights", 50, "DMP basis functions per dimension (0 = automatic, DTW elbow)",
+         check=in_range(0, 100_000)),
+    Spec("n_components", 5, "SEDS/GMR Gaussians K (0 = automatic, BIC)",
+         check=in_range(0, 100)),
+    Spec("objective", "mse", "SEDS objective: mse | likelihood", check=one_of(*OBJECTIVES)),
+    Spec("resample_hz", 100.0, "resample demonstrations to this rate (0 = keep)",
+         check=in_range(0.0, 1e5)),
+    Spec("smooth_window_s", 0.1, "Savitzky-Golay window, s (0 = no smoothing)",
+         check=in_range(0.0, 100.0)),
+    Spec("trim_threshold", 0.01, "trim still start/end below this speed (0 = keep)",
+         check=in_range(0.0, 1e6)),
+    Spec("output_path", "", "also write the model JSON here ('' = only publish)"),
+    Spec("fit_on_start", True, "fit at start when bag_paths is set"),
+)
+
+
+def config_from_parameters(values: dict[str, Any]) -> FitConfig:
+    """The :class:`FitConfig` described by the learner's parameter values."""
+    preprocessing = Preprocessing(
+        resample_hz=values["resample_hz"] or None,
+        smooth_window_s=values["smooth_window_s"] or None,
+        trim_threshold=values["trim_threshold"] or None,
+    )
+    return FitConfig(
+        bags=tuple(values["bag_paths"]),
+        topic=values["topic"] or None,
+        joints=tuple(values["joints"]) or None,
+        dims=tuple(values["dims"]) or None,
+        parent_frame=values["parent_frame"] or None,
+        child_frame=values["child_frame"] or None,
+        split=values["split"],
+        max_gap=float(values["max_gap"]),
+        marker_topic=values["marker_topic"] or None,
+        model=values["model_type"],
+        n_weights=int(values["n_weights"]),
+        n_components=int(values["n_components"]),
+        objective=values["objective"],
+        preprocessing=preprocessing,
+        output=values["output_path"],
+    )
+
+
+class LearnerNode(Node):
+    """Fits models from bags; see the module docstring for its interface."""
+
+    def __init__(self, node_name: str = "learner", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        values = declare(
+            self, SPECS, lambda v: config_from_parameters(v).validate(require_bags=False)
+        )
+        self._publisher = self.create_publisher(String, "~/model", MODEL_QOS)
+        self._wake = self.create_guard_condition(lambda: None)
+        self._busy = threading.Lock()
+        self.last_result: FitResult | None = None
+        self.create_service(Trigger, "~/fit", self._on_fit)
+        if values["bag_paths"] and values["fit_on_start"]:
+            self._start_fit(Future())
+
+    @property
+    def busy(self) -> bool:
+        """True while a fit is running."""
+        return self._busy.locked()
+
+    def _config(self) -> FitConfig:
+        return config_from_parameters(current_values(self, SPECS))
+
+    def fit_now(self) -> tuple[bool, str]:
+        """Fit with the current parameters and publish; ``(success, summary or reason)``.
+        Runs in the calling thread."""
+        try:
+            result = fit(self._config())
+            text = model_to_json(result.model)
+        except (LfdError, ValueError, OSError) as err:
+            self.get_logger().error(f"fit failed: {err}")
+            return False, str(err)
+        self.last_result = result
+        self._publisher.publish(String(data=text))
+        summary = json.dumps(result.summary())
+        self.get_logger().info(f"fitted and published on {self._publisher.topic_name}: {summary}")
+        return True, summary
+
+    def _start_fit(self, future: Future) -> bool:
+        if not self._busy.acquire(blocking=False):
+            return False
+
+        def work() -> None:
+            try:
+                future.set_result(self.fit_now())
+            finally:
+                self._busy.release()
+                self._wake.trigger()  # resume a ~/fit call awaiting the result
+
+        threading.Thread(target=work, name="lfd_fit", daemon=True).start()
+        return True
+
+    async def _on_fit(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        future: Future = Future()
+        if not self._start_fit(future):
+            response.success, response.message = False, "a fit is already running"
+            return response
+        response.success, response.message = await future
+        return response
+
+
+def main(args: list[str] | None = None) -> None:
+    """Executable ``learner``."""
+    from lfd_ros.nodes.runner import run
+
+    run(LearnerNode, args)

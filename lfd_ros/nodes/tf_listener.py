@@ -1,0 +1,66 @@
+"""A small TF listener on :mod:`lfd_ros.tf_tree`: subscribes to ``/tf`` and ``/tf_static``
+and answers the newest pose of a tip frame in a base frame, composed along the chain.
+
+tf2_ros and tf2_msgs are not on PyPI: under a ROS installation this listener works as is;
+in the PyPI-wheel virtual environment ``tf2_msgs`` is missing and creating the listener
+raises :class:`~lfd_ros.errors.LfdError` saying so (use ``state_source: pose`` there).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from lfd_ros import conversions as conv
+from lfd_ros.errors import LfdError
+from lfd_ros.tf_tree import TransformSeries, TransformTree
+
+TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+TF_STATIC_QOS = QoSProfile(
+    depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+class TransformListener:
+    """Keeps the newest transform of every edge; :meth:`lookup` composes a chain."""
+
+    def __init__(self, node: Node) -> None:
+        self._tree = TransformTree()
+        #: time.monotonic() of the newest dynamic transform received.
+        self.received_at = -np.inf
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            raise LfdError(
+                "state_source tf needs the tf2_msgs package of a ROS 2 installation; it is "
+                "not among the PyPI wheels (use state_source pose with a PoseStamped topic)"
+            ) from None
+        node.create_subscription(TFMessage, "/tf", self.on_tf, TF_QOS)
+        node.create_subscription(TFMessage, "/tf_static", self.on_tf_static, TF_STATIC_QOS)
+
+    def _add(self, msg: Any, static: bool) -> None:
+        for transform in msg.transforms:
+            vector = conv.transform_to_array(transform.transform)
+            stamp = conv.stamp_to_seconds(transform.header.stamp)
+            self._tree.add(TransformSeries(transform.header.frame_id, transform.child_frame_id,
+                                           np.array([stamp]), vector[None, :], static))
+
+    def on_tf(self, msg: Any) -> None:
+        """A ``tf2_msgs/TFMessage`` from ``/tf``."""
+        self._add(msg, static=False)
+        self.received_at = time.monotonic()
+
+    def on_tf_static(self, msg: Any) -> None:
+        """A ``tf2_msgs/TFMessage`` from ``/tf_static``."""
+        self._add(msg, static=True)
+
+    def lookup(self, base_frame: str, tip_frame: str) -> NDArray[np.float64]:
+        """Newest pose (7,) of ``tip_frame`` in ``base_frame``; MissingNameError if the
+        frames are unknown or not connected."""
+        _, transforms = self._tree.lookup(base_frame, tip_frame, np.array([0.0]))
+        return transforms[0]

@@ -1,0 +1,131 @@
+"""The safety layer between a motion model and the robot: what every velocity command passes
+through before it is published.
+
+Per tick, in this order (D = command dimension, units of the state per second):
+
+1. a command with a NaN or inf is replaced by zero (and reported);
+2. speed scaling: ``v ← s · v`` with ``0 ≤ s ≤ 1``;
+3. velocity limits: ``v ← v · min(1, min_i v_max,i / |v_i|)`` — one factor for every
+   component, so the direction of motion is kept;
+4. acceleration limits: ``Δv = v − v_prev`` is scaled the same way so that
+   ``|Δv_i| ≤ a_max,i · dt``; this also smooths a goal change or a model hot swap;
+5. workspace bounds: components that would carry ``x + v·dt`` further outside
+   ``[lower, upper]`` are zeroed.
+
+Zero commands for stop, watchdog and done (:meth:`SafetyFilter.stop`) are immediate, as a
+safety stop should be, and do not pass the acceleration limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def _limit_vector(name: str, value: ArrayLike | None, n_dims: int) -> FloatArray | None:
+    if value is None:
+        return None
+    array = np.broadcast_to(np.asarray(value, dtype=np.float64), (n_dims,)).copy()
+    if np.isnan(array).any() or (array <= 0).any():
+        raise ValueError(f"{name} must be > 0 (inf for no limit), got {array.tolist()}")
+    return array
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """Limits applied to velocity commands.
+
+    Attributes
+    ----------
+    max_velocity : float or array_like (D,), optional
+        Per-dimension speed limit, units/s (None: no limit).
+    max_acceleration : float or array_like (D,), optional
+        Per-dimension limit on the change of command, units/s² (None: no limit).
+    workspace_lower, workspace_upper : array_like (D,), optional
+        Box the state must stay in (``-inf`` / ``inf`` entries leave a dimension free).
+    speed_scale : float
+        Factor in [0, 1] applied to every command (a speed override).
+    """
+
+    max_velocity: float | ArrayLike | None = None
+    max_acceleration: float | ArrayLike | None = None
+    workspace_lower: ArrayLike | None = None
+    workspace_upper: ArrayLike | None = None
+    speed_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.speed_scale <= 1.0:
+            raise ValueError(f"speed_scale must be in [0, 1], got {self.speed_scale}")
+
+
+class SafetyFilter:
+    """Applies :class:`SafetyLimits` to a stream of velocity commands of dimension D.
+
+    Keeps the last command sent, so acceleration limits hold across goal changes and
+    model swaps.
+    """
+
+    def __init__(self, limits: SafetyLimits, n_dims: int) -> None:
+        self.limits = limits
+        self.n_dims = n_dims
+        self._max_velocity = _limit_vector("max_velocity", limits.max_velocity, n_dims)
+        self._max_acceleration = _limit_vector(
+            "max_acceleration", limits.max_acceleration, n_dims
+        )
+        lower = -np.inf if limits.workspace_lower is None else limits.workspace_lower
+        upper = np.inf if limits.workspace_upper is None else limits.workspace_upper
+        self._lower = np.broadcast_to(np.asarray(lower, dtype=np.float64), (n_dims,)).copy()
+        self._upper = np.broadcast_to(np.asarray(upper, dtype=np.float64), (n_dims,)).copy()
+        if (self._lower > self._upper).any():
+            raise ValueError("workspace_lower must not exceed workspace_upper")
+        self.last_command = np.zeros(n_dims)
+        #: True when the last :meth:`filter` call replaced a non-finite command by zero.
+        self.rejected_nonfinite = False
+        #: True when the last call changed the command to respect a limit.
+        self.limited = False
+
+    def reset(self, velocity: ArrayLike | None = None) -> None:
+        """Forget the command history (the robot is known to move at ``velocity``)."""
+        self.last_command = (
+            np.zeros(self.n_dims) if velocity is None else np.asarray(velocity, dtype=np.float64)
+        )
+
+    def filter(self, position: FloatArray, velocity: FloatArray, dt: float) -> FloatArray:
+        """The command to send for a desired ``velocity`` (D,) at ``position`` (D,) over a
+        tick of ``dt`` seconds; always finite."""
+        desired = np.asarray(velocity, dtype=np.float64)
+        self.rejected_nonfinite = not np.isfinite(desired).all()
+        if self.rejected_nonfinite:
+            desired = np.zeros(self.n_dims)
+        command = desired * self.limits.speed_scale
+        if self._max_velocity is not None:
+            command = command * _shrink(command, self._max_velocity)
+        if self._max_acceleration is not None and dt > 0:
+            change = command - self.last_command
+            command = self.last_command + change * _shrink(change, self._max_acceleration * dt)
+        if np.isfinite(position).all():
+            ahead = position + command * dt
+            below = (ahead < self._lower) & (command < 0)
+            above = (ahead > self._upper) & (command > 0)
+            command = np.where(below | above, 0.0, command)
+        self.limited = not np.allclose(command, desired)
+        self.last_command = command
+        return command
+
+    def stop(self) -> FloatArray:
+        """A zero command (recorded as the last one)."""
+        self.last_command = np.zeros(self.n_dims)
+        return self.last_command.copy()
+
+
+def _shrink(vector: FloatArray, bound: FloatArray) -> float:
+    """Largest factor in (0, 1] with ``|factor · vector_i| ≤ bound_i`` for every i."""
+    magnitude = np.abs(vector)
+    over = magnitude > bound
+    if not over.any():
+        return 1.0
+    return float(np.min(bound[over] / magnitude[over]))
