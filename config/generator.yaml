@@ -21,6 +21,7 @@ generator:
     autostart: true                         # move as soon as a model and a state are there
     state_timeout: 0.1                      # s: older state -> zero command (watchdog)
     speed_scaling: 1.0                      # speed override in [0, 1]
+    tracking_gain: 10.0                     # DMP: v = v_ref + gain (y_ref - y), 1/s
     # Limits, one value for every dimension or one per dimension (default: none):
     # max_velocity: [1.0]                   # units/s
     # max_acceleration: [5.0]               # units/s^2

@@ -15,6 +15,7 @@ learner:
     n_weights: 50            # DMP basis functions per dimension (0 = automatic)
     n_components: 5          # SEDS/GMR Gaussians (0 = automatic)
     objective: mse           # SEDS: mse | likelihood
+    phase_stop_gain: 100.0   # DMP phase stopping, 1/unit^2 (0 = off)
     resample_hz: 100.0       # 0 = keep the recorded rate
     smooth_window_s: 0.1     # Savitzky-Golay window (0 = no smoothing)
     trim_threshold: 0.01     # trim still start/end below this speed (0 = keep)

@@ -50,6 +50,9 @@ class FitConfig:
         SEDS / GMR Gaussians K; 0 = automatic (BIC).
     objective : {"mse", "likelihood"}
         SEDS objective.
+    phase_stop_gain : float
+        DMP phase stopping α_e ≥ 0 (1/unit²): ``τ ẋ = −α_x x / (1 + α_e ‖ỹ − y‖²)`` slows the
+        phase while the robot lags (0 disables it).
     preprocessing : Preprocessing
         Cleaning applied before fitting (SEDS and GMR also shift to a common target).
     output : str
@@ -69,6 +72,7 @@ class FitConfig:
     n_weights: int = 50
     n_components: int = 5
     objective: str = "mse"
+    phase_stop_gain: float = 100.0
     preprocessing: Preprocessing = field(default_factory=Preprocessing)
     output: str = ""
     random_state: int = 0
@@ -89,6 +93,8 @@ class FitConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"{name} must be an integer >= 1, or 0 for auto, got {value!r}")
+        if not self.phase_stop_gain >= 0:
+            raise ValueError(f"phase_stop_gain must be >= 0, got {self.phase_stop_gain}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective must be mse or likelihood, got {self.objective!r}")
         return self
@@ -159,7 +165,8 @@ def _fit_dmp(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, d
         selection = select_n_weights(demos)
         n_weights = selection.n_weights
         details["n_weights_selected"] = n_weights
-    return DMP(n_weights=n_weights).fit(demos), details
+    model = DMP(n_weights=n_weights, alpha_phase_stop=config.phase_stop_gain)
+    return model.fit(demos), details
 
 
 def _fit_cartesian_dmp(

@@ -53,6 +53,11 @@ class MotionModel(ABC):
     #: Dimension names of the state, e.g. joint names or ``x, y, z, qx, qy, qz, qw``.
     names_: tuple[str, ...]
 
+    #: True when :meth:`step`'s velocity is already a function of the measured state
+    #: (dynamical systems such as SEDS: ``ẋ = f(x)``); False for trajectory models (DMP),
+    #: whose velocity is a reference the generator closes the loop around.
+    state_feedback: bool = False
+
     @property
     def n_dims(self) -> int:
         """State dimension D."""

@@ -2,7 +2,8 @@
 publishes commands that ros2_control, MoveIt Servo or Cartesian controllers accept.
 
 Each tick (``rate_hz``, default 100, up to 1000): take the newest state, step the model
-(SEDS/GMR: ``ẋ = f(x − x*)``; DMP: phase-driven with phase stopping on tracking error),
+(SEDS/GMR: ``ẋ = f(x − x*)``; DMP: phase-driven with phase stopping on tracking error,
+its reference velocity plus ``tracking_gain`` times the tracking error),
 pass the velocity through the safety layer (:mod:`lfd_ros.safety`), publish. Within the
 goal tolerance it publishes zero once, sets ``~/motion_done`` and stops.
 
@@ -113,6 +114,8 @@ SPECS = (
     Spec("workspace_upper", [], "upper workspace bound per dimension ([] = none)",
          list_type=DOUBLES),
     Spec("speed_scaling", 1.0, "speed override in [0, 1]", check=in_range(0.0, 1.0)),
+    Spec("tracking_gain", 10.0, "trajectory models (DMP): v = v_ref + gain (y_ref - y), 1/s",
+         check=in_range(0.0, 1e4)),
 )
 
 
@@ -404,7 +407,10 @@ class GeneratorNode(Node):
                                                               3.0 * self.period)
         self._last_tick = now
         result = self.model.step(state, dt)
-        command = self._safety.filter(state, result.velocity, dt)
+        velocity = result.velocity
+        if not self.model.state_feedback:  # close the loop around the reference trajectory
+            velocity = velocity + self._values["tracking_gain"] * (result.position - state)
+        command = self._safety.filter(state, velocity, dt)
         reference = np.asarray(result.position, dtype=np.float64)
         if self._safety.rejected_nonfinite or not np.isfinite(reference).all():
             self.nonfinite_count += 1

@@ -50,6 +50,8 @@ SPECS = (
     Spec("n_components", 5, "SEDS/GMR Gaussians K (0 = automatic, BIC)",
          check=in_range(0, 100)),
     Spec("objective", "mse", "SEDS objective: mse | likelihood", check=one_of(*OBJECTIVES)),
+    Spec("phase_stop_gain", 100.0, "DMP phase stopping gain α_e, 1/unit² (0 = off)",
+         check=in_range(0.0, 1e12)),
     Spec("resample_hz", 100.0, "resample demonstrations to this rate (0 = keep)",
          check=in_range(0.0, 1e5)),
     Spec("smooth_window_s", 0.1, "Savitzky-Golay window, s (0 = no smoothing)",
@@ -82,6 +84,7 @@ def config_from_parameters(values: dict[str, Any]) -> FitConfig:
         n_weights=int(values["n_weights"]),
         n_components=int(values["n_components"]),
         objective=values["objective"],
+        phase_stop_gain=float(values["phase_stop_gain"]),
         preprocessing=preprocessing,
         output=values["output_path"],
     )

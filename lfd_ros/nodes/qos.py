@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    LivelinessPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
 #: Latched like ``/robot_description``: a subscriber that starts later still gets the model.
 MODEL_QOS = QoSProfile(
@@ -10,6 +16,7 @@ MODEL_QOS = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    liveliness=LivelinessPolicy.AUTOMATIC,
 )
 
 #: Robot state in: best effort accepts both reliable and best-effort publishers, and only
@@ -19,6 +26,7 @@ STATE_QOS = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.BEST_EFFORT,
     durability=DurabilityPolicy.VOLATILE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
 )
 
 #: Commands out: reliable, as ros2_control's forward command controllers and MoveIt Servo
@@ -28,4 +36,5 @@ COMMAND_QOS = QoSProfile(
     depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+    liveliness=LivelinessPolicy.AUTOMATIC,
 )

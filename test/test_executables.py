@@ -1,0 +1,72 @@
+"""The installed executables as separate processes, configured from config/*.yaml like a
+user would run them: commands arrive at the configured rate, and Ctrl-C on the generator
+mid-motion commands zero before it exits."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray
+
+from lfd_ros.nodes.harness import RosHarness, unique_domain_id
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+ARM = [f"panda_joint{i}" for i in range(1, 8)]
+RATE_HZ = 100.0
+
+
+def start(executable: str, *arguments: str, domain_id: int) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
+    return subprocess.Popen([str(BIN / executable), "--ros-args", *arguments], cwd=ROOT,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+def test_three_processes_run_the_arm_and_commands_arrive_at_the_configured_rate() -> None:
+    with unique_domain_id() as domain_id:
+        processes = [
+            start("sim_robot", "--params-file", "config/sim_robot.yaml", domain_id=domain_id),
+            start("generator", "--params-file", "config/generator.yaml",
+                  "-p", f"rate_hz:={RATE_HZ}", domain_id=domain_id),
+            start("learner", "--params-file", "config/learner.yaml",
+                  "-p", "bag_paths:=[bags/arm_7dof]",
+                  "-p", f"joints:=[{','.join(ARM)}]", domain_id=domain_id),
+        ]
+        harness = RosHarness(domain_id=domain_id)
+        arrivals: list[tuple[float, list[float]]] = []
+        try:
+            node = harness.node("observer")
+            node.create_subscription(
+                Float64MultiArray, "/forward_velocity_controller/commands",
+                lambda msg: arrivals.append((time.monotonic(), list(msg.data))), 10)
+            assert harness.spin_until(lambda: len(arrivals) >= 120, timeout=120), (
+                f"{len(arrivals)} commands arrived"
+            )
+            times = np.array([t for t, _ in arrivals[20:]])  # after start-up
+            rate = (len(times) - 1) / (times[-1] - times[0])
+            assert 0.75 * RATE_HZ < rate < 1.25 * RATE_HZ
+            assert all(len(values) == 7 for _, values in arrivals)
+            assert np.abs(arrivals[-1][1]).max() > 0  # still moving
+            generator = processes[1]
+            generator.send_signal(signal.SIGINT)
+            assert generator.wait(timeout=30) == 0
+            assert harness.spin_until(lambda: not any(arrivals[-1][1]), timeout=30)
+        finally:
+            harness.shutdown()
+            for process in processes:
+                if process.poll() is None:
+                    process.send_signal(signal.SIGINT)
+            for process in processes:
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+        outputs = [p.stdout.read().decode() if p.stdout else "" for p in processes]
+        assert "fitted and published" in outputs[2], outputs[2]
+        assert "Traceback" not in "".join(outputs), outputs
