@@ -1,4 +1,4 @@
-"""The ``lfd`` command line: ``lfd inspect``, ``lfd generate-bags``, ``lfd demo``.
+"""The ``lfd`` command line: ``lfd inspect``, ``lfd fit``, ``lfd generate-bags``, ``lfd demo``.
 
 Bad input prints one line ``lfd: error: …`` naming the file, topic or parameter, and
 exits with status 2; no traceback.
@@ -112,23 +112,44 @@ def _command_generate_bags(args: argparse.Namespace) -> int:
     return 0
 
 
-def _command_demo(args: argparse.Namespace) -> int:
-    from lfd_ros import example_bags
+def _command_fit(args: argparse.Namespace) -> int:
+    from lfd_ros.pipeline import FitConfig, fit
+    from lfd_ros.preprocessing import Preprocessing
 
-    folder = example_bags.bundled_bags_dir()
-    print(f"Bundled demonstration bags in {folder}:\n")
-    for example in example_bags.EXAMPLES:
-        demos = example.read(folder)
-        durations = [demo.duration for demo in demos]
-        print(
-            f"{example.name}: {example.description}\n"
-            f"  {len(demos)} demonstrations on {example.topic}, dimensions "
-            f"{', '.join(demos.names)}; {demos[0].mean_rate:.0f} Hz, "
-            f"{min(durations):.2f}-{max(durations):.2f} s each"
-        )
-        print(format_demonstrations(demos, indent="    "))
-        print()
+    config = FitConfig(
+        bags=tuple(args.bags),
+        topic=args.topic,
+        joints=tuple(args.joints) if args.joints else None,
+        dims=tuple(args.dims) if args.dims else None,
+        parent_frame=args.parent_frame,
+        child_frame=args.child_frame,
+        split=args.split,
+        max_gap=args.max_gap,
+        marker_topic=args.marker_topic,
+        model=args.model,
+        n_weights=args.n_weights,
+        n_components=args.n_components,
+        objective=args.objective,
+        phase_stop_gain=args.phase_stop_gain,
+        preprocessing=Preprocessing(
+            resample_hz=args.resample_hz or None,
+            smooth_window_s=args.smooth_window or None,
+            trim_threshold=args.trim_threshold or None,
+        ),
+        output=args.output,
+    )
+    result = fit(config)
+    print(result.summary_text())
+    if args.output:
+        print(f"model written to {args.output}")
     return 0
+
+
+def _command_demo(args: argparse.Namespace) -> int:
+    from lfd_ros.nodes.demo import run_demo
+
+    outcomes = run_demo(Path(args.output))
+    return 0 if all(outcome.reached for outcome in outcomes) else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,7 +173,34 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--seed", type=int, default=7, help="random seed (default: 7)")
     generate.set_defaults(run=_command_generate_bags)
 
-    demo = commands.add_parser("demo", help="the main job: run on the bundled bags")
+    fit = commands.add_parser("fit", help="fit a model from bags and write it as JSON")
+    fit.add_argument("bags", nargs="+", help="bags (rosbag2 folders, .mcap, .db3, .bag)")
+    _add_reading_options(fit)
+    group = fit.add_argument_group("model")
+    group.add_argument("--model", choices=["dmp", "cartesian_dmp", "seds", "gmr"], default="dmp")
+    group.add_argument("--n-weights", type=int, default=50,
+                       help="DMP basis functions per dimension, 0 = automatic (default: 50)")
+    group.add_argument("--n-components", type=int, default=5,
+                       help="SEDS/GMR Gaussians, 0 = automatic by BIC (default: 5)")
+    group.add_argument("--objective", choices=["mse", "likelihood"], default="mse",
+                       help="SEDS objective (default: mse)")
+    group.add_argument("--phase-stop-gain", type=float, default=100.0,
+                       help="DMP phase stopping gain, 1/unit^2, 0 = off (default: 100)")
+    group = fit.add_argument_group("preprocessing")
+    group.add_argument("--resample-hz", type=float, default=100.0,
+                       help="resample to this rate, 0 = keep (default: 100)")
+    group.add_argument("--smooth-window", type=float, default=0.1,
+                       help="Savitzky-Golay window in s, 0 = none (default: 0.1)")
+    group.add_argument("--trim-threshold", type=float, default=0.01,
+                       help="trim still ends below this speed, 0 = keep (default: 0.01)")
+    fit.add_argument("-o", "--output", default="", help="model JSON file to write")
+    fit.set_defaults(run=_command_fit)
+
+    demo = commands.add_parser(
+        "demo", help="the main job: learner, generator and sim_robot on the bundled bags"
+    )
+    demo.add_argument("--output", default="output",
+                      help="folder for the recorded bag and the figure (default: output)")
     demo.set_defaults(run=_command_demo)
     return parser
 

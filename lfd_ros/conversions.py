@@ -34,6 +34,7 @@ PATH = "nav_msgs/msg/Path"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 BOOL = "std_msgs/msg/Bool"
+TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 
 
 # --------------------------------------------------------------------------- reading
@@ -279,6 +280,20 @@ def make_multi_array(types: MessageTypes, values: ArrayLike, label: str = "") ->
     )
     layout = _make(types, "std_msgs/msg/MultiArrayLayout", dim=[dim], data_offset=0)
     return _make(types, FLOAT64_MULTI_ARRAY, layout=layout, data=data)
+
+
+def make_twist_stamped(
+    types: MessageTypes, seconds: float, frame_id: str, twist: ArrayLike
+) -> Any:
+    """Shape (6,) linear (m/s) then angular (rad/s) velocity → ``geometry_msgs/TwistStamped``."""
+    twist = np.asarray(twist, dtype=np.float64)
+    body = _make(
+        types,
+        "geometry_msgs/msg/Twist",
+        linear=make_point(types, twist[:3], "geometry_msgs/msg/Vector3"),
+        angular=make_point(types, twist[3:], "geometry_msgs/msg/Vector3"),
+    )
+    return _make(types, TWIST_STAMPED, header=make_header(types, seconds, frame_id), twist=body)
 
 
 def make_transform_stamped(

@@ -18,6 +18,7 @@ safety stop should be, and do not pass the acceleration limit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,6 +83,8 @@ class SafetyFilter:
         self._upper = np.broadcast_to(np.asarray(upper, dtype=np.float64), (n_dims,)).copy()
         if (self._lower > self._upper).any():
             raise ValueError("workspace_lower must not exceed workspace_upper")
+        self._bounded = bool(np.isfinite(self._lower).any() or np.isfinite(self._upper).any())
+        self._speed_scale = float(limits.speed_scale)
         self.last_command = np.zeros(n_dims)
         #: True when the last :meth:`filter` call replaced a non-finite command by zero.
         self.rejected_nonfinite = False
@@ -96,23 +99,31 @@ class SafetyFilter:
 
     def filter(self, position: FloatArray, velocity: FloatArray, dt: float) -> FloatArray:
         """The command to send for a desired ``velocity`` (D,) at ``position`` (D,) over a
-        tick of ``dt`` seconds; always finite."""
+        tick of ``dt`` seconds; always finite. (Runs every control tick: scalar checks
+        first, numpy only where a limit applies.)"""
         desired = np.asarray(velocity, dtype=np.float64)
-        self.rejected_nonfinite = not np.isfinite(desired).all()
+        # ‖v‖² is NaN or inf exactly when some component is.
+        self.rejected_nonfinite = not math.isfinite(float(desired.dot(desired)))
         if self.rejected_nonfinite:
             desired = np.zeros(self.n_dims)
-        command = desired * self.limits.speed_scale
+        command = desired * self._speed_scale if self._speed_scale != 1.0 else desired
+        limited = self._speed_scale != 1.0
         if self._max_velocity is not None:
-            command = command * _shrink(command, self._max_velocity)
+            factor = _shrink(command, self._max_velocity)
+            if factor < 1.0:
+                command, limited = command * factor, True
         if self._max_acceleration is not None and dt > 0:
             change = command - self.last_command
-            command = self.last_command + change * _shrink(change, self._max_acceleration * dt)
-        if np.isfinite(position).all():
+            factor = _shrink(change, self._max_acceleration * dt)
+            if factor < 1.0:
+                command, limited = self.last_command + change * factor, True
+        if self._bounded and math.isfinite(float(position.dot(position))):
             ahead = position + command * dt
             below = (ahead < self._lower) & (command < 0)
-            above = (ahead > self._upper) & (command > 0)
-            command = np.where(below | above, 0.0, command)
-        self.limited = not np.allclose(command, desired)
+            leaving = below | ((ahead > self._upper) & (command > 0))
+            if leaving.any():
+                command, limited = np.where(leaving, 0.0, command), True
+        self.limited = limited
         self.last_command = command
         return command
 
@@ -124,8 +135,5 @@ class SafetyFilter:
 
 def _shrink(vector: FloatArray, bound: FloatArray) -> float:
     """Largest factor in (0, 1] with ``|factor · vector_i| ≤ bound_i`` for every i."""
-    magnitude = np.abs(vector)
-    over = magnitude > bound
-    if not over.any():
-        return 1.0
-    return float(np.min(bound[over] / magnitude[over]))
+    ratio = float(np.max(np.abs(vector) / bound))
+    return 1.0 / ratio if ratio > 1.0 else 1.0

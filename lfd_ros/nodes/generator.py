@@ -39,6 +39,7 @@ time statistics, once a second).
 
 from __future__ import annotations
 
+import math
 import time
 from collections import deque
 from typing import Any
@@ -176,6 +177,7 @@ class GeneratorNode(Node):
         super().__init__(node_name, **kwargs)
         values = declare(self, SPECS, _validate)
         self._values = values
+        self._cache_tick_parameters()
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.rate_hz = float(values["rate_hz"])
         self.period = 1.0 / self.rate_hz
@@ -226,14 +228,23 @@ class GeneratorNode(Node):
         for output in self._outputs:
             kind, topic = topics[output]
             self._outputs_publishers[output] = self.create_publisher(kind, topic, COMMAND_QOS)
+        self._velocity_message = Float64MultiArray()
+        self._stamped = bool({"twist", "pose", "joint_state"} & set(self._outputs))
         self._twist_frame = values["twist_frame"]
         self._pose_frame = values["pose_frame"]
         self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
         self._path_publisher = self.create_publisher(Path, "~/path", MODEL_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
+    def _cache_tick_parameters(self) -> None:
+        """Plain attributes for what the tick reads (no dict look-ups in the hot path)."""
+        self._state_timeout = float(self._values["state_timeout"])
+        self._tracking_gain = float(self._values["tracking_gain"])
+        self._from_tf = self._values["state_source"] == "tf"
+
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
         self._values = current_values(self, SPECS)
+        self._cache_tick_parameters()
         if self._safety is not None:
             last = self._safety.last_command
             self._safety = SafetyFilter(_limits(self._values), self._safety.n_dims)
@@ -342,12 +353,12 @@ class GeneratorNode(Node):
         """The state for the current model, or None if missing, stale or invalid."""
         if self._extract is None:
             return None
-        if self._values["state_source"] == "tf":
+        if self._from_tf:
             assert self._tf is not None
             self._state_received_at = self._tf.received_at
         elif self._state_message is None:
             return None
-        if time.monotonic() - self._state_received_at > self._values["state_timeout"]:
+        if time.monotonic() - self._state_received_at > self._state_timeout:
             return None
         try:
             return np.asarray(self._extract(self._state_message), dtype=np.float64)
@@ -397,22 +408,24 @@ class GeneratorNode(Node):
             self._publish_zero()
             return
         self.watchdog_active = False
-        if not np.isfinite(state).all():
+        if not math.isfinite(float(state.dot(state))):  # NaN/inf in any component
             self.nonfinite_count += 1
             self.get_logger().error("robot state has NaN/inf: commanding zero",
                                     throttle_duration_sec=1.0)
             self._publish_zero()
             return
-        dt = self.period if self._last_tick is None else min(now - self._last_tick,
-                                                              3.0 * self.period)
+        # The nominal period, unless the timer stalled (then the elapsed time, at most 3
+        # periods): a steady dt also lets a DMP reuse its discretised transition.
+        elapsed = self.period if self._last_tick is None else now - self._last_tick
+        dt = self.period if elapsed < 1.5 * self.period else min(elapsed, 3.0 * self.period)
         self._last_tick = now
         result = self.model.step(state, dt)
         velocity = result.velocity
         if not self.model.state_feedback:  # close the loop around the reference trajectory
-            velocity = velocity + self._values["tracking_gain"] * (result.position - state)
+            velocity = velocity + self._tracking_gain * (result.position - state)
         command = self._safety.filter(state, velocity, dt)
         reference = np.asarray(result.position, dtype=np.float64)
-        if self._safety.rejected_nonfinite or not np.isfinite(reference).all():
+        if self._safety.rejected_nonfinite or not math.isfinite(float(reference.dot(reference))):
             self.nonfinite_count += 1
             self.get_logger().error("model produced NaN/inf: commanding zero",
                                     throttle_duration_sec=1.0)
@@ -446,11 +459,12 @@ class GeneratorNode(Node):
     ) -> None:
         assert self.model is not None
         names = self.model.names_
-        stamp = self.get_clock().now().to_msg()
+        stamp = self.get_clock().now().to_msg() if self._stamped else None
         for output, publisher in self._outputs_publishers.items():
             if output == "velocity_commands":
-                publisher.publish(Float64MultiArray(data=conv.float64_sequence(
-                    self._in_controller_order(names, command))))
+                message = self._velocity_message  # reused: publish() serialises at once
+                message.data = conv.float64_sequence(self._in_controller_order(names, command))
+                publisher.publish(message)
             elif output == "twist":
                 publisher.publish(self._twist(names, state, command, stamp))
             elif velocity_only or reference is None:
@@ -499,7 +513,7 @@ class GeneratorNode(Node):
     def _publish_preview(self, state: FloatArray) -> None:
         if self.model is None or not {"x", "y"} <= set(self.model.names_):
             return
-        times, path, _ = reproduce(self.model, state, max(self.period, 0.02), max_duration=30.0)
+        _, path, _ = reproduce(self.model, state, max(self.period, 0.02), max_duration=30.0)
         msg = Path()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self._pose_frame

@@ -143,7 +143,9 @@ class LearnerNode(Node):
         threading.Thread(target=work, name="lfd_fit", daemon=True).start()
         return True
 
-    async def _on_fit(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+    async def _on_fit(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         future: Future = Future()
         if not self._start_fit(future):
             response.success, response.message = False, "a fit is already running"

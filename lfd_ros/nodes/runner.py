@@ -19,12 +19,12 @@ from rclpy.signals import SignalHandlerOptions
 from lfd_ros.errors import LfdError
 
 
-class _Stop(Exception):
+class _StopRequestedError(Exception):
     """Raised in the main thread by SIGINT / SIGTERM."""
 
 
 def _raise_stop(signum: int, frame: FrameType | None) -> None:
-    raise _Stop(signum)
+    raise _StopRequestedError(signum)
 
 
 def run(factory: Callable[[], Node], args: list[str] | None = None) -> None:
@@ -42,7 +42,7 @@ def run(factory: Callable[[], Node], args: list[str] | None = None) -> None:
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except _Stop:
+    except _StopRequestedError:
         pass
     except (LfdError, ValueError) as err:
         print(f"{getattr(factory, '__name__', 'node')}: error: {err}", file=sys.stderr)
