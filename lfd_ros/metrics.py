@@ -1,7 +1,8 @@
 """Distances between a reproduced trajectory and a demonstration.
 
-* :func:`dtw_distance` (alias :func:`dtw`) — exact dynamic time warping (Sakoe & Chiba 1978) with the Euclidean
-  distance, the reference paper's metric (Sec. IV.A): trajectories may differ in length.
+* :func:`dtw_distance` (alias :func:`dtw`) — exact dynamic time warping (Sakoe & Chiba
+  1978) with the Euclidean distance, the reference paper's metric (Sec. IV.A):
+  trajectories may differ in length.
 * :func:`rmse` — root-mean-square error on a common time grid.
 
 Both take arrays of shape (T, D) (a 1-D array is one dimension) or

@@ -51,3 +51,28 @@ def test_rmse_and_bad_input() -> None:
         dtw_distance(a, np.full((3, 2), np.nan))
     with pytest.raises(ValueError, match="T >= 1"):
         dtw_distance(np.zeros((0, 2)), a)
+
+
+def test_dtw_of_long_trajectories_and_demonstrations() -> None:
+    from lfd_ros.demonstration import Demonstration
+    from lfd_ros.metrics import dtw
+
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=(70, 2)), rng.normal(size=(55, 2))
+    assert dtw_distance(a, b) == pytest.approx(brute_force_dtw(a, b), rel=1e-12)
+    assert dtw is dtw_distance
+    t = np.linspace(0.0, 1.0, 2000)
+    demo = Demonstration(t, np.column_stack([t, t**2]))
+    assert dtw_distance(demo, demo.positions) == 0.0
+    # the cost matrix is processed in blocks of rows: compare with a one-block reference
+    from lfd_ros import metrics
+
+    x = demo.positions[::3] + 0.01
+    blocked = dtw_distance(x, demo)
+    saved = metrics._BLOCK_CELLS
+    metrics._BLOCK_CELLS = 10**9
+    try:
+        assert blocked == pytest.approx(dtw_distance(x, demo), rel=1e-12)
+    finally:
+        metrics._BLOCK_CELLS = saved
+    assert blocked > 0.0

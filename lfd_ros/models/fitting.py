@@ -23,7 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve, solveh_banded
+from scipy.linalg import solveh_banded
+from scipy.linalg.lapack import dposv
 
 from lfd_ros.models.bases import LOG_CUTOFF, PhaseBasis
 
@@ -49,17 +50,21 @@ def ridge_weights(
         λ > 0 of the per-sample-averaged objective ``‖F − Φ w‖² / T + λ ‖w‖²``.
     """
     n_samples = log_phase.shape[0]
-    start, values = basis.activations(log_phase)
-    values = values * np.exp(log_phase)[:, None]  # features φ = x ψ̄
+    start, values = basis.features(log_phase)
     n, width = basis.n_bases, basis.n_window
-    columns = start[:, None] + np.arange(width)
     if n <= DENSE_MAX:
-        design = np.zeros((n_samples, n))
-        design[np.arange(n_samples)[:, None], columns] = values
-        gram = design.T @ design
+        flat = np.zeros(n_samples * n)
+        index = (start + np.arange(0, n_samples * n, n))[:, None] + np.arange(width)
+        flat[index.ravel()] = values.ravel()
+        design = flat.reshape(n_samples, n)
+        gram = _gram(design, start, width)
         rhs = design.T @ targets
         gram.flat[:: n + 1] += regularization * n_samples
-        return cho_solve(cho_factor(gram, lower=False, check_finite=False), rhs)
+        _, solution, info = dposv(gram, rhs, lower=0, overwrite_a=1, overwrite_b=1)
+        if info != 0:  # cannot happen with λ > 0 unless the data overflow
+            raise ValueError(f"ridge regression failed (LAPACK dposv info={info})")
+        return solution
+    columns = start[:, None] + np.arange(width)
     # Banded normal equations, upper form: band[width − 1 + i − j, j] = G[i, j], i ≤ j.
     band = np.zeros((width, n))
     for offset in range(width):
@@ -75,6 +80,30 @@ def ridge_weights(
         for target in targets.T
     ])
     return solveh_banded(band, rhs, lower=False, check_finite=False)
+
+
+def _gram(design: FloatArray, start: NDArray[np.intp], width: int) -> FloatArray:
+    """``design.T @ design`` exploiting that row t is zero outside columns
+    ``[start_t, start_t + width)``: rows are grouped by ``start // width`` and each group
+    only touches a ``2 width`` square (O(T width²) instead of O(T N²))."""
+    n = design.shape[1]
+    if n <= 3 * width:
+        return design.T @ design
+    group = start // width
+    if (np.diff(group) < 0).any():  # several demonstrations: sort the rows by group
+        order = np.argsort(group, kind="stable")
+        design, group = design[order], group[order]
+    bounds = np.searchsorted(group, np.arange(group[-1] + 2))
+    gram = np.zeros((n, n))
+    for block in range(bounds.size - 1):
+        first, last = bounds[block], bounds[block + 1]
+        if first == last:
+            continue
+        low = block * width
+        high = min(n, low + 2 * width)
+        rows = design[first:last, low:high]
+        gram[low:high, low:high] += rows.T @ rows
+    return gram
 
 
 def lwr_weights(basis: PhaseBasis, log_phase: FloatArray, targets: FloatArray) -> FloatArray:

@@ -20,8 +20,8 @@ from lfd_ros.models.base import MotionModel
 MODEL_CLASSES: dict[str, str] = {
     "DMP": "lfd_ros.models.dmp:DMP",
     "CartesianDMP": "lfd_ros.models.cartesian_dmp:CartesianDMP",
-    "SEDS": "lfd_ros.models.seds:SEDS",
-    "GMRDynamics": "lfd_ros.models.gmr:GMRDynamics",
+    "seds": "lfd_ros.models.seds:SEDS",
+    "gmr": "lfd_ros.models.gmr:GMRDynamics",
 }
 
 
