@@ -40,12 +40,25 @@ def test_inspect_tf_chain(capsys: pytest.CaptureFixture[str]) -> None:
     assert "demonstrations on /tf (split on gaps > 0.5 s): 5" in capsys.readouterr().out
 
 
-def test_demo_summarises_the_bundled_bags(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["demo"]) == 0
+def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lfd_ros import bags
+
+    assert main(["demo", "--output", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    for name in ("planar_c_shape", "planar_s_shape", "reach_3d", "arm_7dof"):
-        assert f"{name}:" in out
-    assert "7 demonstrations on /stylus/point" in out
+    rows = {line.split()[0]: line.split() for line in out.splitlines()
+            if line.startswith(("planar_seds ", "arm_dmp "))}
+    assert rows["planar_seds"][1] == "SEDS" and rows["arm_dmp"][1] == "DMP"
+    for name in ("planar_seds", "arm_dmp"):
+        assert float(rows[name][4]) < 5e-3  # final error: converged to the target
+        assert float(rows[name][5]) > 150  # achieved rate of a 200 Hz generator
+    info = bags.bag_info(tmp_path / "demo_run")
+    counts = {topic.name: topic.count for topic in info.topics}
+    assert counts["/planar_seds/servo_node/delta_twist_cmds"] > 100
+    assert counts["/arm_dmp/joint_states"] > 100
+    png = (tmp_path / "demo_planar.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 20_000
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
@@ -48,10 +47,17 @@ def arm_model_json(n_weights: int = 30) -> str:
 
 
 @cache
-def planar_model_json() -> str:
+def planar_model_json(model: str = "dmp") -> str:
     result = fit(FitConfig(bags=("bags/planar_c_shape",), topic="/stylus/point",
-                           dims=("x", "y"), model="dmp", n_weights=30,
+                           dims=("x", "y"), model=model, n_weights=30, n_components=4,
                            preprocessing=Preprocessing(resample_hz=100.0)))
+    return model_to_json(result.model)
+
+
+@cache
+def reach_model_json() -> str:
+    result = fit(FitConfig(bags=("bags/reach_3d",), topic="/end_effector/pose",
+                           model="cartesian_dmp", n_weights=30))
     return model_to_json(result.model)
 
 
@@ -188,13 +194,43 @@ def planar_setup(ros: RosHarness, interface: str, *outputs: str) -> tuple[SimRob
     return sim, generator
 
 
-@pytest.mark.parametrize(("interface", "output"), [("velocity", "twist"), ("position", "pose")])
-def test_planar_model_drives_a_pose_robot(ros: RosHarness, interface: str, output: str) -> None:
+@pytest.mark.parametrize(
+    ("model", "interface", "output"),
+    [("dmp", "velocity", "twist"), ("dmp", "position", "pose"), ("seds", "velocity", "twist"),
+     ("seds", "position", "pose"), ("gmr", "velocity", "twist")],
+)
+def test_planar_models_drive_a_pose_robot(
+    ros: RosHarness, model: str, interface: str, output: str
+) -> None:
     sim, generator = planar_setup(ros, interface, output)
-    model_publisher(ros).publish(String(data=planar_model_json()))
-    assert ros.spin_until(lambda: generator.mode == "done", 60)
-    assert np.abs(sim.state[:2]).max() < 5e-3  # the C ends at the table origin
+    model_publisher(ros).publish(String(data=planar_model_json(model)))
+    assert ros.spin_until(lambda: generator.mode == "done", 90)
+    target = np.asarray(generator.model.goal)  # type: ignore[union-attr]
+    assert np.linalg.norm(sim.state[:2] - target) < 5e-3
+    assert np.abs(target).max() < 2e-3  # the C strokes end at the table origin
     assert sim.state[2] == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize(("interface", "output"), [("velocity", "twist"), ("position", "pose")])
+def test_cartesian_dmp_drives_position_and_orientation(
+    ros: RosHarness, interface: str, output: str
+) -> None:
+    topic = "/servo_node/delta_twist_cmds" if interface == "velocity" else "/target_pose"
+    start = [0.30, 0.30, 0.25, 0.0, 0.0, np.sin(0.3), np.cos(0.3)]  # not a demonstrated start
+    sim = ros.add(SimRobotNode, parameter_overrides=[
+        P("mode", value="pose"), P("command_interface", value=interface),
+        P("command_topic", value=topic), P("state_topic", value="/end_effector/pose"),
+        P("initial_positions", value=start)])
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        P("state_source", value="pose"), P("state_topic", value="/end_effector/pose"),
+        P("outputs", value=[output]), P("pose_topic", value="/target_pose")])
+    model_publisher(ros).publish(String(data=reach_model_json()))
+    assert ros.spin_until(lambda: generator.mode == "done", 90)
+    goal = np.asarray(generator.model.goal)  # type: ignore[union-attr]
+    assert np.linalg.norm(sim.state[:3] - goal[:3]) < 5e-3
+    alignment = abs(float(sim.state[3:].dot(goal[3:])))  # |cos(angle / 2)|
+    assert alignment > np.cos(np.radians(1.0) / 2)  # within 1 degree
+    assert np.linalg.norm(sim.state[3:]) == pytest.approx(1.0)
 
 
 def test_watchdog_commands_zero_when_the_state_goes_stale(ros: RosHarness) -> None:
@@ -234,7 +270,7 @@ def test_nan_state_is_never_passed_on(ros: RosHarness) -> None:
 def test_models_with_nan_or_wrong_joints_are_rejected_and_the_previous_kept(
     ros: RosHarness,
 ) -> None:
-    sim, generator = arm_setup(ros, P("autostart", value=False))
+    _, generator = arm_setup(ros, P("autostart", value=False))
     publisher = model_publisher(ros)
     good = arm_model_json()
     publisher.publish(String(data=good))
@@ -269,7 +305,7 @@ def test_goal_change_mid_motion_reaches_the_new_goal(ros: RosHarness) -> None:
 
 def test_stop_and_shutdown_publish_zero(ros: RosHarness) -> None:
     commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
-    sim, generator = arm_setup(ros)
+    _, generator = arm_setup(ros)
     model_publisher(ros).publish(String(data=arm_model_json()))
     assert ros.spin_until(lambda: len(commands.messages) > 20, 60)
     response = ros.call(ros.node("operator"), Trigger, "/generator/stop")

@@ -3,6 +3,8 @@ shape geometry, quaternions, joint velocities and lay-out in time."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -357,7 +359,7 @@ def test_lay_out_puts_demonstrations_one_after_another() -> None:
     demos = planar_shape("c_shape", n_demos=3, rng=SEED, t0=5.0)
     laid = lay_out(demos, gap_s=1.5, t0=100.0)
     assert laid[0].times[0] == pytest.approx(100.0)
-    for before, after in zip(laid[:-1], laid[1:], strict=True):
+    for before, after in itertools.pairwise(laid):
         assert after.times[0] - before.times[-1] == pytest.approx(1.5)
     for original, moved in zip(demos, laid, strict=True):
         np.testing.assert_allclose(np.diff(moved.times), np.diff(original.times), atol=1e-9)

@@ -35,7 +35,7 @@ from lfd_ros.nodes.sim_robot import SimRobotNode
 from lfd_ros.plotting import plot_planar
 
 P = Parameter
-PLANAR_START = [-0.10, 0.03, 0.0, 0.0, 0.0, 0.0, 1.0]  # left of every C stroke
+PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every C stroke
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
 
 
@@ -61,7 +61,7 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
             "SEDS on the C strokes, pose robot, TwistStamped commands",
             learner=[P("bag_paths", value=[str(bag_folder / "planar_c_shape")]),
                      P("topic", value="/stylus/point"), P("dims", value=["x", "y"]),
-                     P("model_type", value="dmp"), P("n_components", value=5)],
+                     P("model_type", value="seds"), P("n_components", value=5)],
             generator=[P("rate_hz", value=200.0), P("state_source", value="pose"),
                        P("state_topic", value="/end_effector/pose"),
                        P("outputs", value=["twist"]), P("max_velocity", value=[0.5])],

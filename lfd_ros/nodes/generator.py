@@ -149,11 +149,15 @@ class TickStatistics:
     def __init__(self, window: int) -> None:
         self.starts: deque[float] = deque(maxlen=window)
         self.durations: deque[float] = deque(maxlen=window)
+        #: Age of the state when its command was published: arrival → publish, s.
+        self.latencies: deque[float] = deque(maxlen=window)
 
-    def add(self, start: float, duration: float) -> None:
-        """Record a tick that started at ``start`` (s, monotonic) and took ``duration`` s."""
+    def add(self, start: float, duration: float, latency: float) -> None:
+        """Record a tick that started at ``start`` (s, monotonic), took ``duration`` s and
+        published ``latency`` s after its state arrived."""
         self.starts.append(start)
         self.durations.append(duration)
+        self.latencies.append(latency)
 
     def achieved_rate(self) -> float:
         """Ticks per second over the window (0 before two ticks)."""
@@ -186,6 +190,7 @@ class GeneratorNode(Node):
         self._state_message: Any = None
         self._state_received_at = -np.inf
         self._extract: Any = None  # message -> state vector (D,) for the current model
+        self._quaternion: list[int] | None = None  # qx..qw positions in the model state
         #: "idle" (autostart may begin), "running", "done" (goal reached) or "stopped"
         #: (by ~/stop: only ~/start moves again).
         self.mode = "idle"
@@ -302,6 +307,10 @@ class GeneratorNode(Node):
         if self._safety is not None and previous is not None and previous.names_ == model.names_:
             safety.reset(self._safety.last_command)  # hot swap: continue from the last command
         self.model, self._extract, self._safety = model, extract, safety
+        self._quaternion = (
+            [names.index(q) for q in conv.QUATERNION_NAMES]
+            if set(conv.QUATERNION_NAMES) <= set(names) else None
+        )
         self.get_logger().info(f"model {type(model).__name__} {list(names)} from {origin}")
         if self.mode == "running":
             state = self._fresh_state()
@@ -422,6 +431,11 @@ class GeneratorNode(Node):
         result = self.model.step(state, dt)
         velocity = result.velocity
         if not self.model.state_feedback:  # close the loop around the reference trajectory
+            if self._quaternion is not None:  # q and −q are one orientation: take the near one
+                q = self._quaternion
+                if float(state[q].dot(result.position[q])) < 0.0:
+                    state = state.copy()
+                    state[q] *= -1.0
             velocity = velocity + self._tracking_gain * (result.position - state)
         command = self._safety.filter(state, velocity, dt)
         reference = np.asarray(result.position, dtype=np.float64)
@@ -438,7 +452,9 @@ class GeneratorNode(Node):
             self.get_logger().info("motion done: goal reached")
         else:
             self._publish(state, reference, command)
-        self._statistics.add(now, time.perf_counter() - started)
+        finished = time.perf_counter()
+        self._statistics.add(now, finished - started, now + (finished - started)
+                             - self._state_received_at)
 
     # ------------------------------------------------------------------ outputs
 
@@ -466,7 +482,7 @@ class GeneratorNode(Node):
                 message.data = conv.float64_sequence(self._in_controller_order(names, command))
                 publisher.publish(message)
             elif output == "twist":
-                publisher.publish(self._twist(names, state, command, stamp))
+                publisher.publish(self._twist(names, reference, command, stamp))
             elif velocity_only or reference is None:
                 continue  # no valid reference to hold: position-type outputs stay silent
             elif output == "position_commands":
@@ -497,15 +513,17 @@ class GeneratorNode(Node):
         return pose
 
     def _twist(
-        self, names: tuple[str, ...], state: FloatArray | None, command: FloatArray, stamp: Any
+        self, names: tuple[str, ...], reference: FloatArray | None, command: FloatArray,
+        stamp: Any,
     ) -> TwistStamped:
+        """Linear part from x, y, z; angular ``ω = 2 q̇ ⊗ q̄`` at the reference orientation."""
         msg = TwistStamped()
         msg.header.stamp, msg.header.frame_id = stamp, self._twist_frame
         rates = np.zeros(7)
         rates[conv.pose_index(names)] = command
         conv.fill_vector3(msg.twist.linear, rates[:3])
-        if state is not None and all(q in names for q in conv.QUATERNION_NAMES):
-            q = self._pose_vector(names, state)[3:]
+        if reference is not None and self._quaternion is not None:
+            q = self._pose_vector(names, reference)[3:]
             omega = 2.0 * quaternion.multiply(rates[3:], quaternion.conjugate(q))[:3]
             conv.fill_vector3(msg.twist.angular, omega)  # ω = 2 q̇ ⊗ q̄ (base frame)
         return msg

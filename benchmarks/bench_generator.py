@@ -1,0 +1,207 @@
+"""Generator node timing, side by side with a plain Python loop, in one run.
+
+    .venv/bin/python benchmarks/bench_generator.py [--seconds 5]
+
+For each rate (100, 500, 1000 Hz) it runs, one after the other in this process:
+
+- a plain absolute-deadline loop (``time.sleep`` to ``t0 + k·T``): the floor a Python
+  process can reach on this machine at this moment;
+- the generator node (rclpy timer, SingleThreadedExecutor) driving a 7-joint DMP, its
+  state coming from a ``sim_robot`` process at 1 kHz (velocity commands go back to it).
+
+Reported: achieved rate, period error |Δt − T| p50/p99/max, tick compute time (state →
+command vector → publish) p50/p99, and state-to-command latency (state arrival → command
+published, which includes waiting for the next tick). Then the per-tick compute of the
+7-joint DMP and of a 2-D SEDS with K = 7 (ticks called directly, 5000 each), and
+``lfd fit`` end to end (process start to model file) on a bag of 10 demonstrations × 7
+joints × 500 Hz, median of 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from lfd_ros import bags, synthetic  # noqa: E402
+from lfd_ros import conversions as conv  # noqa: E402
+from lfd_ros.models.serialization import model_from_json, model_to_json  # noqa: E402
+from lfd_ros.nodes.generator import GeneratorNode  # noqa: E402
+from lfd_ros.nodes.harness import RosHarness  # noqa: E402
+from lfd_ros.pipeline import FitConfig, fit  # noqa: E402
+
+ARM = list(synthetic.PANDA_ARM_JOINTS)
+BIN = Path(sys.executable).parent
+
+
+def period_errors(starts: np.ndarray, period: float) -> np.ndarray:
+    return np.abs(np.diff(starts) - period)
+
+
+def plain_loop(rate: float, seconds: float) -> np.ndarray:
+    period = 1.0 / rate
+    n = int(seconds * rate)
+    wakes = np.empty(n)
+    start = time.perf_counter()
+    for k in range(n):
+        deadline = start + k * period
+        delay = deadline - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+        wakes[k] = time.perf_counter()
+    return wakes
+
+
+def row(name: str, starts: np.ndarray, period: float, extra: str = "") -> str:
+    errors = period_errors(starts, period) * 1e6
+    rate = (len(starts) - 1) / (starts[-1] - starts[0])
+    return (f"{name:<26} {rate:>9.1f} {np.percentile(errors, 50):>9.1f} "
+            f"{np.percentile(errors, 99):>9.1f} {errors.max():>9.1f} {extra}")
+
+
+def run_generator(rate: float, seconds: float, model_json: str, domain: int) -> dict:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    sim = subprocess.Popen(
+        [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
+         "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        with RosHarness(domain_id=domain) as ros:
+            generator = ros.add(GeneratorNode, parameter_overrides=[
+                Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
+            generator._accept_model(model_from_json(model_json), "benchmark")
+            assert ros.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
+            statistics = generator._statistics
+            statistics.starts.clear(), statistics.durations.clear(), statistics.latencies.clear()
+            statistics.starts = type(statistics.starts)(maxlen=int(rate * seconds * 2))
+            statistics.durations = type(statistics.durations)(maxlen=int(rate * seconds * 2))
+            statistics.latencies = type(statistics.latencies)(maxlen=int(rate * seconds * 2))
+            deadline = time.monotonic() + seconds
+            while time.monotonic() < deadline:
+                if generator.mode != "running":  # keep it moving: restart the motion
+                    generator._begin()
+                ros.executor.spin_once(timeout_sec=0.01)
+            return {"starts": np.array(statistics.starts),
+                    "durations": np.array(statistics.durations),
+                    "latencies": np.array(statistics.latencies)}
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=30)
+
+
+def tick_compute(model_json: str, state: list[float], names: list[str], source: str,
+                 n: int = 5000) -> np.ndarray:
+    """Per-tick time (state → safety → publish) with the tick called directly."""
+    with RosHarness() as ros:
+        overrides = [Parameter("rate_hz", value=1000.0), Parameter("autostart", value=False),
+                     Parameter("state_timeout", value=60.0)]
+        if source == "pose":
+            overrides += [Parameter("state_source", value="pose"),
+                          Parameter("outputs", value=["twist"])]
+        generator = ros.add(GeneratorNode, parameter_overrides=overrides)
+        generator._timer.cancel()
+        generator._accept_model(model_from_json(model_json), "benchmark")
+        if source == "pose":
+            from geometry_msgs.msg import PoseStamped
+
+            msg = PoseStamped()
+            conv.fill_pose(msg.pose, [*state, 0.0, 0.0, 0.0, 0.0, 1.0][:7])
+        else:
+            msg = JointState(name=names, position=state)
+        generator._on_state(msg)
+        times = np.empty(n)
+        generator._begin()
+        for k in range(n):
+            if generator.mode != "running":
+                generator._begin()
+            started = time.perf_counter()
+            generator._tick()
+            times[k] = time.perf_counter() - started
+        return times
+
+
+def bench_fit(repeats: int = 3) -> list[float]:
+    with tempfile.TemporaryDirectory() as folder:
+        bag_path = Path(folder) / "arm_10"
+        demos = synthetic.joint_motion_7dof(n_demos=10, rate_hz=500.0, rng=3, t0=1.0, gap_s=1.5)
+        with bags.BagWriter(bag_path) as bag:
+            for demo in demos:
+                assert demo.velocities is not None
+                for t, q, dq in zip(demo.times, demo.positions, demo.velocities):
+                    bag.write("/joint_states", conv.JOINT_STATE,
+                              conv.make_joint_state(bag.types, t, demo.names, q, dq), t)
+        times = []
+        for _ in range(repeats):
+            started = time.perf_counter()
+            subprocess.run([str(BIN / "lfd"), "fit", str(bag_path), "--joints", *ARM,
+                            "-o", str(Path(folder) / "model.json")], check=True,
+                           stdout=subprocess.DEVNULL)
+            times.append(time.perf_counter() - started)
+        return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0)
+    args = parser.parse_args()
+    from lfd_ros.nodes.harness import unique_domain_id
+
+    dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
+                                           joints=tuple(ARM), model="dmp")).model)
+    print(f"generator timing, {args.seconds:.0f} s per run, {os.cpu_count()} cores\n")
+    print(f"{'loop':<26} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
+          "   (period error in µs)")
+    summary = []
+    with unique_domain_id() as domain:
+        for rate in (100.0, 500.0, 1000.0):
+            period = 1.0 / rate
+            plain = plain_loop(rate, args.seconds)
+            print(row(f"plain loop {rate:.0f} Hz", plain, period))
+            result = run_generator(rate, args.seconds, dmp_json, domain)
+            compute = result["durations"] * 1e6
+            latency = result["latencies"] * 1e6
+            extra = (f"  tick p50/p99 {np.percentile(compute, 50):.1f}/"
+                     f"{np.percentile(compute, 99):.1f} µs, state→command p50/p99 "
+                     f"{np.percentile(latency, 50):.0f}/{np.percentile(latency, 99):.0f} µs")
+            print(row(f"generator {rate:.0f} Hz", result["starts"], period, extra))
+            plain_p99 = np.percentile(period_errors(plain, period), 99)
+            node_p99 = np.percentile(period_errors(result["starts"], period), 99)
+            summary.append((rate, node_p99 / plain_p99))
+    print("\nperiod-error p99 ratio generator / plain loop: "
+          + ", ".join(f"{rate:.0f} Hz {ratio:.2f}" for rate, ratio in summary))
+
+    print("\ntick compute (direct calls, 5000 ticks, includes publish):")
+    dmp_ticks = tick_compute(dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
+    print(f"  DMP 7 joints:   p50 {np.percentile(dmp_ticks, 50) * 1e6:6.1f} µs   "
+          f"p99 {np.percentile(dmp_ticks, 99) * 1e6:6.1f} µs")
+    try:
+        seds_json = model_to_json(fit(FitConfig(
+            bags=(str(ROOT / "bags/planar_c_shape"),), topic="/stylus/point",
+            dims=("x", "y"), model="seds", n_components=7)).model)
+        seds_ticks = tick_compute(seds_json, [-0.10, 0.03], ["x", "y"], "pose")
+        print(f"  SEDS K=7, 2-D:  p50 {np.percentile(seds_ticks, 50) * 1e6:6.1f} µs   "
+              f"p99 {np.percentile(seds_ticks, 99) * 1e6:6.1f} µs")
+    except ImportError as err:
+        print(f"  SEDS: not available ({err})")
+
+    times = bench_fit()
+    print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "
+          f"{np.median(times):.2f} s (runs: {', '.join(f'{t:.2f}' for t in times)})")
+
+
+if __name__ == "__main__":
+    threading.current_thread().name = "bench"
+    main()

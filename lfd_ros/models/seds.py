@@ -1,0 +1,677 @@
+"""Stable Estimator of Dynamical Systems (SEDS), Khansari-Zadeh & Billard, IEEE T-RO 2011.
+
+A time-invariant DS ``ẋ = f(x)`` is learned as the GMR of a joint Gaussian mixture over
+``[x; ẋ]``, with the target ``x*`` at the origin (positions are taken relative to it)::
+
+    f(x) = Σ_k h_k(x) (A_k x + b_k),   A_k = Σ_ẋx^k (Σ_x^k)⁻¹,   b_k = μ_ẋ^k − A_k μ_x^k,
+    h_k(x) = π_k N(x; μ_x^k, Σ_x^k) / Σ_j π_j N(x; μ_x^j, Σ_x^j)
+
+subject to the SEDS constraints (paper eq. 10; reference paper Sec. III.B)::
+
+    b_k = −A_k x* = 0,    A_k + A_kᵀ ≺ 0,    Σ_k ≻ 0,    0 ≤ π_k ≤ 1,  Σ_k π_k = 1.
+
+They make ``V(x) = ‖x‖²`` a Lyapunov function: ``V̇ = Σ_k h_k xᵀ (A_k + A_kᵀ) x < 0`` for
+every ``x ≠ 0``, so the origin is globally asymptotically stable. (The reference paper writes
+``A^n = Σ_ẋξ / Σ_ẋξ`` and ``Σ A^n ξ + b^n`` without the parentheses: the matrix is
+``Σ_ẋξ^n (Σ_ξ^n)⁻¹`` and ``h_n`` multiplies ``A^n ξ + b^n``; its eq. (7) sums over
+demonstrations and samples with ``1/τ`` the total number of samples ``N``.)
+
+**Parametrisation** — the constraints hold by construction, so the problem is
+unconstrained apart from simple bounds, solved by L-BFGS-B with analytic gradients:
+
+* priors ``π = softmax(α)``;
+* ``Σ_x^k = L_k L_kᵀ + δ I`` with ``L_k`` lower triangular, its diagonal ``exp`` of a
+  bounded parameter (so ``Σ_x^k ⪰ δ I``);
+* ``A_k = −(B_k B_kᵀ + ε I) + (S_k − S_kᵀ)`` with ``B_k`` any ``D × D`` matrix and ``S_k``
+  strictly upper triangular: ``A_k + A_kᵀ = −2 (B_k B_kᵀ + ε I) ⪯ −2ε I``, and every matrix
+  whose symmetric part is ``⪯ −ε I`` has this form (``ε = stability_margin``);
+* ``μ_ẋ^k = A_k μ_x^k`` (so ``b_k = 0``) and ``Σ_ẋx^k = A_k Σ_x^k``;
+* for the likelihood objective also ``Σ_ẋẋ^k = A_k Σ_x^k A_kᵀ + C_k`` with
+  ``C_k = M_k M_kᵀ + δ I`` (the conditional covariance ``Σ_{ẋ|x}^k``, Cholesky factor as for
+  ``Σ_x``). Any joint covariance with ``Σ_k ≻ 0`` is ``(Σ_x, A, C)`` for exactly one triple,
+  so this is a reparametrisation of the whole constrained set, not an approximation: the
+  constraint ``A_k + A_kᵀ ≺ 0`` on ``A_k = Σ_ẋx^k (Σ_x^k)⁻¹`` — which the original paper
+  imposes with a constrained (SQP) solver — holds for every iterate.
+
+**Objectives** (``objective``), over the N fitting samples ``(x_n, ẋ_n)``:
+
+* ``"mse"`` (paper eq. 7): ``J = (1/N) Σ_n ‖f(x_n) − ẋ_n‖²``; parameters α, μ_x, L, B, S;
+* ``"likelihood"``: ``J = −(1/N) Σ_n log Σ_k π_k N(x_n; μ_x^k, Σ_x^k) N(ẋ_n; A_k x_n, C_k)``,
+  i.e. the joint GMM's negative log-likelihood (the joint density factorises into the
+  marginal of x and the conditional of ẋ); parameters α, μ_x, L, B, S, M.
+
+Both are computed in scaled units ``x / s_x``, ``ẋ / s_ẋ`` (scalars: the RMS per dimension
+of positions and velocities), which leaves the constraint set unchanged because a scalar
+scaling preserves ``A + Aᵀ ≺ 0``; ε and δ are in those units.
+
+**Initial guess**: EM on the scaled joint data (k-means++ or DBSCAN initialisation, see
+:mod:`lfd_ros.models.gmm`) gives π, μ_x, Σ_x; the ``A_k`` are the joint least-squares fit
+of ``ẋ_n ≈ Σ_k h_k(x_n) A_k x_n`` for those gates, projected onto the stable set (the
+eigenvalues of the symmetric part clipped to ``≤ −2ε``, the skew part kept); ``C_k`` is the
+responsibility-weighted covariance of the residuals ``ẋ − A_k x``. For ``"mse"``, the
+stored ``C_k`` (which the objective does not see) is that of the final residuals weighted
+by ``h_k``.
+
+**Certificate**: after every fit (and on loading), ``A_k = Σ_ẋx^k (Σ_x^k)⁻¹`` is recomputed
+from the stored covariances — the matrices the velocity field then uses — and
+``certificate_[k] = λ_max(A_k + A_kᵀ)`` is stored; every entry must be ``< 0``.
+
+**Subsampling**: fitting uses every ``ceil(N / max_samples)``-th sample of each
+demonstration (and its last), as the SEDS literature does; metrics may use all samples.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+from scipy.special import logsumexp
+
+from lfd_ros import metrics
+from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
+from lfd_ros.models.gmm import GaussianMixture, InitMethod, gaussian_log_density
+from lfd_ros.models.gmr import (
+    GaussianMixtureRegression,
+    _check_k,
+    _load_header,
+    _mixture_fields,
+    fit_stride,
+)
+
+FloatArray = NDArray[np.float64]
+Objective = Literal["mse", "likelihood"]
+
+__all__ = ["SEDS", "Objective", "select_n_components", "stability_certificate"]
+
+_LOG_DIAG_BOUNDS = (math.log(1e-4), math.log(1e3))
+_LOGIT_BOUNDS = (-30.0, 30.0)
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def stability_certificate(a: FloatArray) -> FloatArray:
+    """``λ_max(A_k + A_kᵀ)`` for each ``A_k`` of shape (K, D, D) → (K,); all < 0 ⇒ stable."""
+    return np.linalg.eigvalsh(a + np.swapaxes(a, 1, 2)).max(axis=1)
+
+
+# ---------------------------------------------------------------------------------------
+# Parametrisation
+# ---------------------------------------------------------------------------------------
+
+
+class _Layout:
+    """Packing of the SEDS parameters into one vector (all components at once)."""
+
+    def __init__(self, k: int, d: int, likelihood: bool) -> None:
+        self.k, self.d, self.likelihood = k, d, likelihood
+        self.tri = np.tril_indices(d)
+        self.diag = self.tri[0] == self.tri[1]
+        self.skew = np.triu_indices(d, 1)
+        nt, ns = len(self.tri[0]), len(self.skew[0])
+        sizes = [("alpha", k), ("mu", k * d), ("lx", k * nt), ("b", k * d * d), ("s", k * ns)]
+        if likelihood:
+            sizes.append(("lc", k * nt))
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for name, size in sizes:
+            self.slices[name] = slice(start, start + size)
+            start += size
+        self.size = start
+        self.nt, self.ns = nt, ns
+
+    def bounds(self) -> list[tuple[float | None, float | None]]:
+        lower = np.full(self.size, -np.inf)
+        upper = np.full(self.size, np.inf)
+        lower[self.slices["alpha"]], upper[self.slices["alpha"]] = _LOGIT_BOUNDS
+        for name in ("lx", "lc") if self.likelihood else ("lx",):
+            block = np.zeros((self.k, self.nt), dtype=bool)
+            block[:, self.diag] = True
+            index = np.arange(self.size)[self.slices[name]].reshape(self.k, self.nt)[block]
+            lower[index], upper[index] = _LOG_DIAG_BOUNDS
+        return [(None if not np.isfinite(lo) else float(lo),
+                 None if not np.isfinite(hi) else float(hi)) for lo, hi in zip(lower, upper)]
+
+    def part(self, theta: FloatArray, name: str) -> FloatArray:
+        return theta[self.slices[name]]
+
+    def triangular(self, values: FloatArray) -> FloatArray:
+        """(K, nt) parameters → lower-triangular (K, D, D) with ``exp`` diagonal."""
+        vals = values.reshape(self.k, self.nt).copy()
+        vals[:, self.diag] = np.exp(vals[:, self.diag])
+        out = np.zeros((self.k, self.d, self.d))
+        out[:, self.tri[0], self.tri[1]] = vals
+        return out
+
+    def triangular_grad(self, grad_l: FloatArray, lower: FloatArray) -> FloatArray:
+        """Chain rule of :meth:`triangular`: dJ/dL (K, D, D) → dJ/dvalues (K·nt,)."""
+        g = grad_l[:, self.tri[0], self.tri[1]]
+        g[:, self.diag] *= lower[:, self.tri[0][self.diag], self.tri[1][self.diag]]
+        return g.ravel()
+
+    def triangular_inverse(self, lower: FloatArray) -> FloatArray:
+        """Lower-triangular (K, D, D) with positive diagonal → parameters (K·nt,)."""
+        vals = lower[:, self.tri[0], self.tri[1]].copy()
+        vals[:, self.diag] = np.log(vals[:, self.diag])
+        return vals.ravel()
+
+    def a_matrices(self, theta: FloatArray, eps: float) -> tuple[FloatArray, FloatArray]:
+        """``A_k = −(B Bᵀ + ε I) + (S − Sᵀ)``; returns (A, B), both (K, D, D)."""
+        b = self.part(theta, "b").reshape(self.k, self.d, self.d)
+        skew = np.zeros((self.k, self.d, self.d))
+        skew[:, self.skew[0], self.skew[1]] = self.part(theta, "s").reshape(self.k, self.ns)
+        a = -(b @ np.swapaxes(b, 1, 2)) - eps * np.eye(self.d) + skew - np.swapaxes(skew, 1, 2)
+        return a, b
+
+    def a_grad(self, grad_a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """dJ/dA (K, D, D) → (dJ/dB flattened, dJ/dS entries flattened)."""
+        g_b = -(grad_a + np.swapaxes(grad_a, 1, 2)) @ b
+        g_s = grad_a[:, self.skew[0], self.skew[1]] - grad_a[:, self.skew[1], self.skew[0]]
+        return g_b.ravel(), g_s.ravel()
+
+
+def _spd_inverse(cov: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Batched inverse and log-determinant of SPD matrices (K, D, D) via Cholesky."""
+    chol = np.linalg.cholesky(cov)
+    chol_inv = np.linalg.inv(chol)
+    inverse = np.swapaxes(chol_inv, 1, 2) @ chol_inv
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    return inverse, log_det
+
+
+class _Problem:
+    """SEDS objective and analytic gradient on scaled samples X, V of shape (N, D)."""
+
+    def __init__(self, x: FloatArray, v: FloatArray, k: int, objective: str,
+                 eps: float, delta: float) -> None:
+        self.X, self.V = x, v
+        self.n, self.d = x.shape
+        self.layout = _Layout(k, self.d, objective == "likelihood")
+        self.objective, self.eps, self.delta = objective, eps, delta
+        self.eye = np.eye(self.d)
+
+    def gates(self, theta: FloatArray) -> tuple[Any, ...]:
+        """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_nk``, shape (K, N), and intermediates.
+
+        Arrays are laid out component-first, (K, N, D), so that every product is one
+        batched matmul.
+        """
+        lay = self.layout
+        mu = lay.part(theta, "mu").reshape(lay.k, self.d)
+        lx = lay.triangular(lay.part(theta, "lx"))
+        sigma = lx @ np.swapaxes(lx, 1, 2) + self.delta * self.eye
+        precision, log_det = _spd_inverse(sigma)
+        diff = self.X[None, :, :] - mu[:, None, :]
+        p_diff = diff @ precision  # Σ⁻¹ (x − μ), precision symmetric
+        maha = _dot_last(diff, p_diff)
+        log_gate = (lay.part(theta, "alpha") - 0.5 * log_det)[:, None] - 0.5 * maha
+        return log_gate, mu, lx, precision, p_diff
+
+    def value_and_grad(self, theta: FloatArray) -> tuple[float, FloatArray]:
+        """J(θ) and dJ/dθ (see the module docstring for J)."""
+        lay = self.layout
+        log_gate, _, lx, precision, p_diff = self.gates(theta)
+        a, b = lay.a_matrices(theta, self.eps)
+        y = self.X[None, :, :] @ np.swapaxes(a, 1, 2)  # A_k x_n, (K, N, D)
+        grad = np.empty(lay.size)
+        if self.objective == "mse":
+            h = _softmax_rows(log_gate)
+            f = (h[:, :, None] * y).sum(axis=0)
+            e = f - self.V
+            value = float(_dot_last(e, e).sum() / self.n)
+            scale = 2.0 / self.n
+            # dJ/dA_k = (2/N) Σ_n h_nk e_n x_nᵀ ; dJ/dlog_gate_nk = (2/N) h_nk e_n·(y_nk − f_n)
+            grad_a = scale * (np.swapaxes(h[:, :, None] * e[None], 1, 2) @ self.X)
+            g = scale * h * (_dot_last(y, e[None]) - _dot_last(f, e)[None, :])
+            grad[lay.slices["alpha"]] = g.sum(axis=1)
+        else:
+            mc = lay.triangular(lay.part(theta, "lc"))
+            cond = mc @ np.swapaxes(mc, 1, 2) + self.delta * self.eye
+            c_inv, c_log_det = _spd_inverse(cond)
+            resid = self.V[None, :, :] - y
+            c_resid = resid @ c_inv
+            alpha = lay.part(theta, "alpha")
+            top = float(alpha.max())
+            log_norm_alpha = top + math.log(float(np.exp(alpha - top).sum()))
+            # log π_k N(x; μ, Σ) N(v; A x, C), with log_gate = α_k − ½ log|Σ| − ½ maha
+            log_joint = (log_gate - (log_norm_alpha + 0.5 * c_log_det + self.d * _LOG_2PI)[
+                :, None] - 0.5 * _dot_last(resid, c_resid))
+            peak = log_joint.max(axis=0)
+            weights = np.exp(log_joint - peak)
+            total = weights.sum(axis=0)
+            value = -float(np.mean(peak + np.log(total)))
+            g = -(weights / total) / self.n  # −r_nk / N
+            priors = np.exp(alpha - log_norm_alpha)
+            grad[lay.slices["alpha"]] = g.sum(axis=1) - priors * g.sum()
+            # d log N(v; A x, C) / dA = C⁻¹ e xᵀ ; / dC = ½ (C⁻¹ e eᵀ C⁻¹ − C⁻¹)
+            gw = g[:, :, None] * c_resid
+            grad_a = np.swapaxes(gw, 1, 2) @ self.X
+            grad_c = 0.5 * (np.swapaxes(gw, 1, 2) @ c_resid - g.sum(axis=1)[:, None, None] * c_inv)
+            grad[lay.slices["lc"]] = lay.triangular_grad(2.0 * grad_c @ mc, mc)
+        # Gates: d log_gate / dμ = Σ⁻¹ d ;  / dΣ = ½ (Σ⁻¹ d dᵀ Σ⁻¹ − Σ⁻¹)
+        gp = g[:, :, None] * p_diff
+        grad[lay.slices["mu"]] = gp.sum(axis=1).ravel()
+        grad_sigma = 0.5 * (np.swapaxes(gp, 1, 2) @ p_diff
+                            - g.sum(axis=1)[:, None, None] * precision)
+        grad[lay.slices["lx"]] = lay.triangular_grad(2.0 * grad_sigma @ lx, lx)
+        g_b, g_s = lay.a_grad(grad_a, b)
+        grad[lay.slices["b"]] = g_b
+        grad[lay.slices["s"]] = g_s
+        return value, grad
+
+    # -- initial guess -------------------------------------------------------------------
+
+    def initial(self, gmm: GaussianMixture) -> FloatArray:
+        """θ₀ from a GMM fitted to the scaled joint samples (see the module docstring)."""
+        lay, d = self.layout, self.d
+        theta = np.zeros(lay.size)
+        theta[lay.slices["alpha"]] = np.clip(np.log(np.maximum(gmm.priors_, 1e-12)),
+                                             *_LOGIT_BOUNDS)
+        theta[lay.slices["mu"]] = gmm.means_[:, :d].ravel()
+        sigma_x = gmm.covariances_[:, :d, :d] - self.delta * self.eye
+        sigma_x = _nearest_spd(sigma_x, 1e-3 * self.delta + 1e-12)
+        theta[lay.slices["lx"]] = _bounded_log_diag(lay, np.linalg.cholesky(sigma_x))
+        log_gate, *_ = self.gates(theta)
+        h = _softmax_rows(log_gate).T
+        a = _joint_least_squares(self.X, self.V, h)
+        a = _project_stable(a, 2.0 * self.eps)
+        sym = -0.5 * (a + np.swapaxes(a, 1, 2)) - self.eps * self.eye
+        w, q = np.linalg.eigh(sym)
+        b = q * np.sqrt(np.maximum(w, 0.0))[:, None, :]
+        theta[lay.slices["b"]] = b.ravel()
+        theta[lay.slices["s"]] = (0.5 * (a - np.swapaxes(a, 1, 2)))[
+            :, lay.skew[0], lay.skew[1]].ravel()
+        if lay.likelihood:
+            resp = gmm.predict_proba(np.hstack([self.X, self.V]))
+            cond = _residual_covariances(self.X, self.V, a, resp, self.delta)
+            theta[lay.slices["lc"]] = _bounded_log_diag(lay, np.linalg.cholesky(cond))
+        return theta
+
+
+def _dot_last(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot product over the last axis, ``Σ_i a[..., i] b[..., i]``."""
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _softmax_rows(log_w: FloatArray) -> FloatArray:
+    """``exp(log_w) / Σ_k exp(log_w)`` over axis 0 (components), shape (K, N), no overflow."""
+    w = np.exp(log_w - log_w.max(axis=0))
+    return w / w.sum(axis=0)
+
+
+def _nearest_spd(cov: FloatArray, floor: float) -> FloatArray:
+    w, q = np.linalg.eigh(0.5 * (cov + np.swapaxes(cov, 1, 2)))
+    return (q * np.maximum(w, floor)[:, None, :]) @ np.swapaxes(q, 1, 2)
+
+
+def _bounded_log_diag(layout: _Layout, lower: FloatArray) -> FloatArray:
+    values = layout.triangular_inverse(lower).reshape(layout.k, layout.nt)
+    values[:, layout.diag] = np.clip(values[:, layout.diag], *_LOG_DIAG_BOUNDS)
+    return values.ravel()
+
+
+def _joint_least_squares(x: FloatArray, v: FloatArray, h: FloatArray) -> FloatArray:
+    """``argmin Σ_n ‖Σ_k h_nk A_k x_n − v_n‖²`` (ridge 1e-8), shape (K, D, D)."""
+    n, d = x.shape
+    k = h.shape[1]
+    phi = (h[:, :, None] * x[:, None, :]).reshape(n, k * d)
+    gram = phi.T @ phi
+    gram.flat[:: k * d + 1] += 1e-8 * (np.trace(gram) / (k * d) + 1.0)
+    w = np.linalg.solve(gram, phi.T @ v)  # (K·D, D): v = wᵀ φ
+    return w.reshape(k, d, d).transpose(0, 2, 1)
+
+
+def _project_stable(a: FloatArray, margin: float) -> FloatArray:
+    """Clip the eigenvalues of the symmetric part of each ``A_k`` to ``≤ −margin``."""
+    sym = 0.5 * (a + np.swapaxes(a, 1, 2))
+    skew = 0.5 * (a - np.swapaxes(a, 1, 2))
+    w, q = np.linalg.eigh(sym)
+    return (q * np.minimum(w, -margin)[:, None, :]) @ np.swapaxes(q, 1, 2) + skew
+
+
+def _residual_covariances(x: FloatArray, v: FloatArray, a: FloatArray, weights: FloatArray,
+                          delta: float) -> FloatArray:
+    """``C_k = Σ_n w_nk e_nk e_nkᵀ / Σ_n w_nk + δ I`` with ``e_nk = v_n − A_k x_n``."""
+    resid = v[:, None, :] - np.einsum("kij,nj->nki", a, x)
+    total = np.maximum(weights.sum(axis=0), 1e-12)
+    scatter = (weights[:, :, None] * resid).transpose(1, 2, 0) @ resid.transpose(1, 0, 2)
+    cov = scatter / total[:, None, None] + delta * np.eye(x.shape[1])
+    return 0.5 * (cov + np.swapaxes(cov, 1, 2))
+
+
+# ---------------------------------------------------------------------------------------
+# Model
+# ---------------------------------------------------------------------------------------
+
+
+class SEDS(DynamicalSystemModel):
+    """Stable Estimator of Dynamical Systems: a GMR velocity field, GAS at the target.
+
+    Parameters
+    ----------
+    n_components : int
+        K, >= 1.
+    objective : {"mse", "likelihood"}
+        Mean squared velocity error (eq. 7) or negative log-likelihood.
+    init : {"kmeans", "dbscan"}
+        EM initialisation of the initial guess.
+    random_state : int, optional
+        Seed of the k-means++ seeding.
+    tol : float
+        L-BFGS-B stops when the relative objective decrease falls below ``tol``.
+    max_iter : int
+        Largest number of L-BFGS-B iterations.
+    reg_covar : float
+        δ: covariance floor in scaled units (``Σ_x ⪰ δ I``, ``C ⪰ δ I``), also EM's.
+    stability_margin : float
+        ε > 0 in scaled units: ``A_k + A_kᵀ ⪯ −2ε I``.
+    em_max_iter : int
+        EM iterations of the initial guess.
+    shift_to_target, trim_speed, max_samples
+        Preprocessing (:func:`~lfd_ros.models.dynamical_system.prepare_ds_data`) and
+        subsampling (module docstring).
+    goal_tolerance, goal_time_constant
+        See :class:`~lfd_ros.models.dynamical_system.DynamicalSystemModel`.
+
+    Attributes
+    ----------
+    names_, target_ : the state names and the target x*, shape (D,)
+    priors_ : ndarray, shape (K,)
+    means_ : ndarray, shape (K, 2D)
+        ``[μ_x^k; μ_ẋ^k]``, relative to the target, ``μ_ẋ^k = A_k μ_x^k``.
+    covariances_ : ndarray, shape (K, 2D, 2D)
+    A_ : ndarray, shape (K, D, D)
+        ``Σ_ẋx^k (Σ_x^k)⁻¹`` from the stored covariances (units 1/s).
+    certificate_ : ndarray, shape (K,)
+        ``λ_max(A_k + A_kᵀ)``, 1/s; all < 0.
+    initial_objective_, objective_ : float
+        Objective (scaled units) at the initial guess and after optimisation.
+    n_iter_ : int
+        L-BFGS-B iterations. ``n_components_``, ``goal_tolerance_``, ``dt_`` as well.
+    """
+
+    TYPE: ClassVar[str] = "seds"
+    VERSION: ClassVar[int] = 1
+
+    def __init__(
+        self,
+        n_components: int = 5,
+        *,
+        objective: Objective = "mse",
+        init: InitMethod = "kmeans",
+        random_state: int | None = 0,
+        tol: float = 1e-8,
+        max_iter: int = 500,
+        reg_covar: float = 1e-6,
+        stability_margin: float = 0.03,
+        em_max_iter: int = 100,
+        shift_to_target: bool = True,
+        trim_speed: float | None = None,
+        max_samples: int | None = 1000,
+        goal_tolerance: float | None = None,
+        goal_time_constant: float = 0.1,
+    ) -> None:
+        self.n_components = n_components
+        self.objective = objective
+        self.init = init
+        self.random_state = random_state
+        self.tol = tol
+        self.max_iter = max_iter
+        self.reg_covar = reg_covar
+        self.stability_margin = stability_margin
+        self.em_max_iter = em_max_iter
+        self.shift_to_target = shift_to_target
+        self.trim_speed = trim_speed
+        self.max_samples = max_samples
+        self.goal_tolerance = goal_tolerance
+        self.goal_time_constant = goal_time_constant
+
+    def _hyperparameters(self) -> dict[str, Any]:
+        return {name: getattr(self, name) for name in SEDS().__dict__}
+
+    def _check_hyperparameters(self) -> None:
+        if self.objective not in ("mse", "likelihood"):
+            raise ValueError(f"objective must be 'mse' or 'likelihood', got {self.objective!r}")
+        for name in ("tol", "reg_covar", "stability_margin"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.stability_margin <= 0:
+            raise ValueError("stability_margin must be > 0 (A_k + A_kᵀ ≺ 0 strictly)")
+        for name in ("max_iter", "em_max_iter"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        self._check_time_constant()
+
+    def fit(self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]) -> SEDS:
+        """Fit to demonstrations; returns ``self`` with a verified certificate.
+
+        Velocities are the demonstrations' own when present, else Savitzky–Golay (uniform
+        sampling) or finite-difference estimates
+        (:func:`~lfd_ros.models.dynamical_system.demo_velocities`).
+
+        Raises
+        ------
+        ValueError
+            K larger than the fitting samples, demonstrations not ending together without
+            ``shift_to_target``, a still demonstration, or a bad hyperparameter.
+        """
+        self._check_hyperparameters()
+        data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
+                               trim_speed=self.trim_speed)
+        self._fit_data(data)
+        return self
+
+    def _fit_data(self, data: DSData) -> None:
+        x, v = data.stacked(fit_stride(data.n_samples, self.max_samples))
+        k = _check_k(self.n_components, x.shape[0])
+        sx = float(np.sqrt(np.mean(x * x))) or 1.0
+        sv = float(np.sqrt(np.mean(v * v))) or 1.0
+        xs, vs = x / sx, v / sv
+        delta = max(float(self.reg_covar), 1e-12)
+        gmm = GaussianMixture(k, init=self.init, reg_covar=delta, max_iter=self.em_max_iter,
+                              tol=1e-6, random_state=self.random_state)
+        gmm.fit(np.hstack([xs, vs]))
+        k = gmm.n_components_
+        problem = _Problem(xs, vs, k, self.objective, float(self.stability_margin), delta)
+        theta0 = problem.initial(gmm)
+        self.initial_objective_ = problem.value_and_grad(theta0)[0]
+        result = minimize(
+            problem.value_and_grad, theta0, jac=True, method="L-BFGS-B",
+            bounds=problem.layout.bounds(),
+            options={"maxiter": int(self.max_iter), "ftol": float(self.tol), "gtol": 1e-10,
+                     "maxcor": 30},
+        )
+        theta = result.x if result.fun <= self.initial_objective_ else theta0
+        self.objective_ = float(min(result.fun, self.initial_objective_))
+        self.n_iter_ = int(result.nit)
+        self.optimizer_message_ = str(result.message)
+        priors, means, covs = self._joint_mixture(problem, theta, sx, sv)
+        self._set_ds_state(data)
+        self._set_mixture(priors, means, covs)
+
+    def _joint_mixture(self, problem: _Problem, theta: FloatArray, sx: float,
+                       sv: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Unscaled joint mixture ``(π, [μ_x; A μ_x], [[Σ_x, Σ_x Aᵀ], [A Σ_x, A Σ_x Aᵀ + C]])``."""
+        lay, d = problem.layout, problem.d
+        alpha = lay.part(theta, "alpha")
+        priors = np.exp(alpha - logsumexp(alpha))
+        log_gate, mu, lx, _, _ = problem.gates(theta)
+        sigma_x = lx @ np.swapaxes(lx, 1, 2) + problem.delta * problem.eye
+        a, _ = lay.a_matrices(theta, problem.eps)
+        if lay.likelihood:
+            mc = lay.triangular(lay.part(theta, "lc"))
+            cond = mc @ np.swapaxes(mc, 1, 2) + problem.delta * problem.eye
+        else:
+            h = _softmax_rows(log_gate).T
+            cond = _residual_covariances(problem.X, problem.V, a, h, problem.delta)
+        a_u = a * (sv / sx)
+        sigma_u = sigma_x * sx**2
+        cross = a_u @ sigma_u  # Σ_ẋx
+        covs = np.empty((lay.k, 2 * d, 2 * d))
+        covs[:, :d, :d] = sigma_u
+        covs[:, d:, :d] = cross
+        covs[:, :d, d:] = np.swapaxes(cross, 1, 2)
+        vv = cross @ np.swapaxes(a_u, 1, 2) + cond * sv**2
+        covs[:, d:, d:] = 0.5 * (vv + np.swapaxes(vv, 1, 2))
+        mu_u = mu * sx
+        means = np.hstack([mu_u, np.einsum("kij,kj->ki", a_u, mu_u)])
+        return priors, means, covs
+
+    def _set_mixture(self, priors: FloatArray, means: FloatArray, covs: FloatArray) -> None:
+        d = self.n_dims
+        if means.shape[1:] != (2 * d,):
+            raise ValueError(f"means: must have shape (K, {2 * d}), got {means.shape}")
+        regression = GaussianMixtureRegression(priors, means, covs, range(d), range(d, 2 * d),
+                                               offsets=False)
+        certificate = stability_certificate(regression.A)
+        if not (certificate < 0).all():
+            worst = int(np.argmax(certificate))
+            raise ValueError(
+                f"covariances: stability certificate fails for component {worst}: "
+                f"λ_max(A_k + A_kᵀ) = {certificate[worst]:.6g} >= 0"
+            )
+        self.regression_ = regression
+        self.priors_, self.means_, self.covariances_ = priors, means, covs
+        self.A_ = regression.A
+        self.certificate_ = certificate
+        self.n_components_ = int(priors.shape[0])
+
+    @property
+    def certified(self) -> bool:
+        """Whether every ``λ_max(A_k + A_kᵀ) < 0`` (always True for a fitted model)."""
+        return bool((self.certificate_ < 0).all())
+
+    def _field(self, relative: FloatArray) -> FloatArray:
+        return self.regression_.predict_one(relative)
+
+    def _field_batch(self, relative: FloatArray) -> FloatArray:
+        return self.regression_.predict(relative)
+
+    # -- scores --------------------------------------------------------------------------
+
+    def log_likelihood(self, positions: FloatArray, velocities: FloatArray) -> float:
+        """Total ``Σ_n log p(x_n − x*, ẋ_n)`` under the joint mixture (units of the data)."""
+        z = np.hstack([np.asarray(positions, float) - self.target_, np.asarray(velocities)])
+        log_p = np.log(np.maximum(self.priors_, 1e-300)) + gaussian_log_density(
+            z, self.means_, self.covariances_)
+        return float(np.sum(logsumexp(log_p, axis=1)))
+
+    def n_parameters(self) -> int:
+        """Free parameters: ``(K−1) + K D + K D(D+1)/2 + K D² + K D(D+1)/2``."""
+        k, d = self.n_components_, self.n_dims
+        return (k - 1) + k * d + k * d * (d + 1) + k * d * d
+
+    def bic(self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]) -> float:
+        """``−2 log L + p ln N`` on the preprocessed (unsubsampled) demonstrations."""
+        data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
+                               trim_speed=self.trim_speed)
+        return _bic(self, data)
+
+    # -- serialization -------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict: type "seds", version, hyperparameters, mixture, certificate."""
+        return {
+            "type": self.TYPE,
+            "version": self.VERSION,
+            "hyperparameters": self._hyperparameters(),
+            **self._ds_dict(),
+            "priors": self.priors_.tolist(),
+            "means": self.means_.tolist(),
+            "covariances": self.covariances_.tolist(),
+            "certificate": self.certificate_.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SEDS:
+        """Inverse of :meth:`to_dict`. The certificate is recomputed from the covariances;
+        ValueError (naming the field) when it fails or a field is malformed."""
+        model = cls(**_load_header(data, cls.TYPE, cls.VERSION, cls().__dict__))
+        model._check_hyperparameters()
+        model._load_ds_dict(data)
+        if "certificate" not in data:
+            raise ValueError("certificate: missing from the model dict")
+        p, m, c = _mixture_fields(data)
+        model._set_mixture(p, m, c)
+        return model
+
+
+def _bic(model: SEDS, data: DSData) -> float:
+    x, v = data.stacked()
+    log_l = model.log_likelihood(x + model.target_, v)
+    return float(-2.0 * log_l + model.n_parameters() * math.log(x.shape[0]))
+
+
+def _dtw(a: FloatArray, b: FloatArray) -> float:
+    """Exact DTW distance of :mod:`lfd_ros.metrics` (``dtw_distance``, or ``dtw``)."""
+    function = getattr(metrics, "dtw_distance", None) or metrics.dtw
+    return float(function(a, b))
+
+
+def _mean_dtw(model: SEDS, data: DSData, max_points: int = 200) -> float:
+    """Mean DTW distance between each demonstration and the reproduction from its start."""
+    distances = []
+    for x in data.positions:
+        _, path, _ = model.reproduce(x[0] + model.target_)
+        stride_d = max(1, math.ceil(x.shape[0] / max_points))
+        stride_r = max(1, math.ceil(path.shape[0] / max_points))
+        distances.append(_dtw(path[::stride_r] - model.target_, x[::stride_d]))
+    return float(np.mean(distances))
+
+
+def select_n_components(
+    demos: DemonstrationSet | Demonstration | Iterable[Demonstration],
+    candidates: Sequence[int] = (1, 2, 3, 4, 5, 6, 7),
+    criterion: Literal["bic", "dtw"] = "bic",
+    **params: Any,
+) -> tuple[SEDS, dict[int, float]]:
+    """Fit SEDS for each candidate K and keep the best by BIC or by mean DTW distance.
+
+    The reference paper found no monotonic relation between K and the DTW distance of
+    reproductions to demonstrations, so K is chosen by a sweep: ``"bic"`` scores
+    ``−2 log L + p ln N`` of the joint mixture (cheap); ``"dtw"`` reproduces every
+    demonstration from its start and averages the DTW distances (each trajectory
+    subsampled to at most 200 points; position units).
+
+    Parameters
+    ----------
+    demos : DemonstrationSet, Demonstration or iterable of them
+    candidates : sequence of int
+        K values to try (those larger than the samples are skipped).
+    criterion : {"bic", "dtw"}
+    **params
+        Other :class:`SEDS` hyperparameters.
+
+    Returns
+    -------
+    model : SEDS
+        The best fitted model.
+    scores : dict of int to float
+        Score of every K tried (lower is better).
+    """
+    if criterion not in ("bic", "dtw"):
+        raise ValueError(f"criterion must be 'bic' or 'dtw', got {criterion!r}")
+    template = SEDS(**params)
+    template._check_hyperparameters()
+    data = prepare_ds_data(demos, shift_to_target=template.shift_to_target,
+                           trim_speed=template.trim_speed)
+    limit = data.stacked(fit_stride(data.n_samples, template.max_samples))[0].shape[0]
+    scores: dict[int, float] = {}
+    best: SEDS | None = None
+    for k in candidates:
+        if k > limit:
+            continue
+        model = SEDS(**{**params, "n_components": int(k)})
+        model._fit_data(data)
+        score = _bic(model, data) if criterion == "bic" else _mean_dtw(model, data)
+        scores[int(k)] = score
+        if best is None or score < scores[best.n_components_]:
+            best = model
+    if best is None:
+        raise ValueError(f"no candidate K in {list(candidates)} fits the {limit} samples")
+    return best, scores
