@@ -335,3 +335,44 @@ def test_hot_swap_keeps_the_command_within_the_acceleration_limit(ros: RosHarnes
     # The generator's dt is the measured tick time, at most 3 periods.
     assert steps[:-1].max() <= max_acceleration * 3.0 / rate + 1e-9
     assert np.abs(sim.state - ARM_GOAL).max() < 5e-3
+
+
+def test_path_preview_and_diagnostics(ros: RosHarness) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Path
+
+    preview = Recorder(ros, Path, "/generator/path", MODEL_QOS)
+    diagnostics = Recorder(ros, DiagnosticArray, "/diagnostics")
+    sim, generator = planar_setup(ros, "velocity", "twist")
+    model_publisher(ros).publish(String(data=planar_model_json("seds")))
+    assert ros.spin_until(lambda: preview.messages and len(diagnostics.messages) >= 2, 60)
+    poses = preview.messages[-1].poses
+    assert len(poses) > 10
+    first, last = poses[0].pose.position, poses[-1].pose.position
+    assert (first.x, first.y) == pytest.approx((-0.02, 0.09), abs=1e-6)  # from the robot
+    assert np.hypot(last.x, last.y) < 5e-3  # to the target
+    status = diagnostics.messages[-1].status[0]
+    values = {item.key: item.value for item in status.values}
+    assert status.name == "lfd_ros: /generator" and values["model"] == "SEDS"
+    assert float(values["achieved_rate_hz"]) > 50  # a 100 Hz generator, on a busy machine
+    assert float(values["tick_p99_us"]) > 0
+
+
+def test_sim_robot_noise_and_latency(ros: RosHarness) -> None:
+    states = Recorder(ros, JointState, "/joint_states")
+    sim = ros.add(SimRobotNode, parameter_overrides=[
+        P("joint_names", value=["a", "b"]), P("noise_std", value=0.01),
+        P("latency", value=0.5), P("rate_hz", value=100.0)])
+    commands = ros.node("commander").create_publisher(Float64MultiArray, VELOCITY_TOPIC, 10)
+    assert ros.wait_for_subscribers(commands)
+    assert ros.spin_until(lambda: len(states.messages) > 50, 30)
+    measured = np.array([m.position for m in states.messages])
+    assert 0.005 < measured.std() < 0.02  # noise on the published state, not on the truth
+    np.testing.assert_array_equal(sim.state, [0.0, 0.0])
+    commands.publish(Float64MultiArray(data=[1.0, -1.0]))
+    assert ros.spin_until(lambda: sim.commands_received == 1, 30)
+    sent = sim.get_clock().now().nanoseconds * 1e-9
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    # The command took effect only after its latency (clock of the same process).
+    assert sim.get_clock().now().nanoseconds * 1e-9 - sent >= 0.45
+    assert sim.state[1] < 0.0
