@@ -27,6 +27,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -85,26 +86,24 @@ def run_generator(rate: float, seconds: float, model_json: str, domain: int) -> 
             generator._accept_model(model_from_json(model_json), "benchmark")
             assert ros.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
             statistics = generator._statistics
-            statistics.starts.clear(), statistics.durations.clear(), statistics.latencies.clear()
-            statistics.starts = type(statistics.starts)(maxlen=int(rate * seconds * 2))
-            statistics.durations = type(statistics.durations)(maxlen=int(rate * seconds * 2))
-            statistics.latencies = type(statistics.latencies)(maxlen=int(rate * seconds * 2))
+            for name in ("starts", "durations", "totals", "latencies"):  # room for the run
+                setattr(statistics, name, deque(maxlen=int(rate * seconds * 2)))
             deadline = time.monotonic() + seconds
             while time.monotonic() < deadline:
                 if generator.mode != "running":  # keep it moving: restart the motion
                     generator._begin()
                 ros.executor.spin_once(timeout_sec=0.01)
-            return {"starts": np.array(statistics.starts),
-                    "durations": np.array(statistics.durations),
-                    "latencies": np.array(statistics.latencies)}
+            return {name: np.array(getattr(statistics, name))
+                    for name in ("starts", "durations", "totals", "latencies")}
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=30)
 
 
 def tick_compute(model_json: str, state: list[float], names: list[str], source: str,
-                 n: int = 5000) -> np.ndarray:
-    """Per-tick time (state → safety → publish) with the tick called directly."""
+                 n: int = 5000) -> tuple[np.ndarray, np.ndarray]:
+    """Per-tick compute (state → model → safety → command) and whole-tick (with
+    publishing) times, s, with the tick called directly n times."""
     with RosHarness() as ros:
         overrides = [Parameter("rate_hz", value=1000.0), Parameter("autostart", value=False),
                      Parameter("state_timeout", value=60.0)]
@@ -122,15 +121,14 @@ def tick_compute(model_json: str, state: list[float], names: list[str], source: 
         else:
             msg = JointState(name=names, position=state)
         generator._on_state(msg)
-        times = np.empty(n)
+        generator._statistics = type(generator._statistics)(window=n)
         generator._begin()
-        for k in range(n):
+        for _ in range(n):
             if generator.mode != "running":
                 generator._begin()
-            started = time.perf_counter()
             generator._tick()
-            times[k] = time.perf_counter() - started
-        return times
+        statistics = generator._statistics
+        return np.array(statistics.durations), np.array(statistics.totals)
 
 
 def bench_fit(repeats: int = 3) -> list[float]:
@@ -171,11 +169,13 @@ def main() -> None:
             plain = plain_loop(rate, args.seconds)
             print(row(f"plain loop {rate:.0f} Hz", plain, period))
             result = run_generator(rate, args.seconds, dmp_json, domain)
-            compute = result["durations"] * 1e6
+            compute, total = result["durations"] * 1e6, result["totals"] * 1e6
             latency = result["latencies"] * 1e6
-            extra = (f"  tick p50/p99 {np.percentile(compute, 50):.1f}/"
-                     f"{np.percentile(compute, 99):.1f} µs, state→command p50/p99 "
-                     f"{np.percentile(latency, 50):.0f}/{np.percentile(latency, 99):.0f} µs")
+            extra = (f"  compute p50/p99 {np.percentile(compute, 50):.0f}/"
+                     f"{np.percentile(compute, 99):.0f} µs, with publish "
+                     f"{np.percentile(total, 50):.0f}/{np.percentile(total, 99):.0f} µs, "
+                     f"state→command {np.percentile(latency, 50):.0f}/"
+                     f"{np.percentile(latency, 99):.0f} µs")
             print(row(f"generator {rate:.0f} Hz", result["starts"], period, extra))
             plain_p99 = np.percentile(period_errors(plain, period), 99)
             node_p99 = np.percentile(period_errors(result["starts"], period), 99)
@@ -183,17 +183,22 @@ def main() -> None:
     print("\nperiod-error p99 ratio generator / plain loop: "
           + ", ".join(f"{rate:.0f} Hz {ratio:.2f}" for rate, ratio in summary))
 
-    print("\ntick compute (direct calls, 5000 ticks, includes publish):")
-    dmp_ticks = tick_compute(dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
-    print(f"  DMP 7 joints:   p50 {np.percentile(dmp_ticks, 50) * 1e6:6.1f} µs   "
-          f"p99 {np.percentile(dmp_ticks, 99) * 1e6:6.1f} µs")
+    print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
+          " | whole tick with publishing, µs")
+
+    def report(name: str, times: tuple[np.ndarray, np.ndarray]) -> None:
+        compute, total = times[0] * 1e6, times[1] * 1e6
+        print(f"  {name:<16} compute p50 {np.percentile(compute, 50):6.1f} p99 "
+              f"{np.percentile(compute, 99):6.1f} | with publish p50 "
+              f"{np.percentile(total, 50):6.1f} p99 {np.percentile(total, 99):6.1f}")
+
+    report("DMP, 7 joints", tick_compute(dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8],
+                                          ARM, "joint"))
     try:
         seds_json = model_to_json(fit(FitConfig(
             bags=(str(ROOT / "bags/planar_c_shape"),), topic="/stylus/point",
             dims=("x", "y"), model="seds", n_components=7)).model)
-        seds_ticks = tick_compute(seds_json, [-0.10, 0.03], ["x", "y"], "pose")
-        print(f"  SEDS K=7, 2-D:  p50 {np.percentile(seds_ticks, 50) * 1e6:6.1f} µs   "
-              f"p99 {np.percentile(seds_ticks, 99) * 1e6:6.1f} µs")
+        report("SEDS K=7, 2-D", tick_compute(seds_json, [-0.10, 0.03], ["x", "y"], "pose"))
     except ImportError as err:
         print(f"  SEDS: not available ({err})")
 

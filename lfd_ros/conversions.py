@@ -59,7 +59,8 @@ def quaternion_to_array(quaternion: Any) -> FloatArray:
 
 def pose_to_array(pose: Any) -> FloatArray:
     """``geometry_msgs/Pose`` → shape (7,), ``(x, y, z, qx, qy, qz, qw)``."""
-    return np.concatenate([point_to_array(pose.position), quaternion_to_array(pose.orientation)])
+    p, q = pose.position, pose.orientation
+    return np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], dtype=np.float64)
 
 
 def transform_to_array(transform: Any) -> FloatArray:

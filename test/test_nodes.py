@@ -343,7 +343,7 @@ def test_path_preview_and_diagnostics(ros: RosHarness) -> None:
 
     preview = Recorder(ros, Path, "/generator/path", MODEL_QOS)
     diagnostics = Recorder(ros, DiagnosticArray, "/diagnostics")
-    sim, generator = planar_setup(ros, "velocity", "twist")
+    planar_setup(ros, "velocity", "twist")
     model_publisher(ros).publish(String(data=planar_model_json("seds")))
     assert ros.spin_until(lambda: preview.messages and len(diagnostics.messages) >= 2, 60)
     poses = preview.messages[-1].poses

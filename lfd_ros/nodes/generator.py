@@ -148,15 +148,20 @@ class TickStatistics:
 
     def __init__(self, window: int) -> None:
         self.starts: deque[float] = deque(maxlen=window)
+        #: Compute time: state → model → safety → command vector, s.
         self.durations: deque[float] = deque(maxlen=window)
+        #: Whole tick, with building and publishing the messages, s.
+        self.totals: deque[float] = deque(maxlen=window)
         #: Age of the state when its command was published: arrival → publish, s.
         self.latencies: deque[float] = deque(maxlen=window)
 
-    def add(self, start: float, duration: float, latency: float) -> None:
-        """Record a tick that started at ``start`` (s, monotonic), took ``duration`` s and
-        published ``latency`` s after its state arrived."""
+    def add(self, start: float, compute: float, total: float, latency: float) -> None:
+        """Record a tick that started at ``start`` (s, monotonic), computed its command in
+        ``compute`` s, finished publishing after ``total`` s, ``latency`` s after its state
+        arrived."""
         self.starts.append(start)
-        self.durations.append(duration)
+        self.durations.append(compute)
+        self.totals.append(total)
         self.latencies.append(latency)
 
     def achieved_rate(self) -> float:
@@ -165,11 +170,12 @@ class TickStatistics:
             return 0.0
         return (len(self.starts) - 1) / (self.starts[-1] - self.starts[0])
 
-    def duration_percentiles(self) -> tuple[float, float, float]:
-        """p50, p99 and max of the tick compute time, s."""
-        if not self.durations:
+    def duration_percentiles(self, which: str = "durations") -> tuple[float, float, float]:
+        """p50, p99 and max of the tick compute time (or ``"totals"``, ``"latencies"``), s."""
+        samples = getattr(self, which)
+        if not samples:
             return 0.0, 0.0, 0.0
-        values = np.fromiter(self.durations, dtype=np.float64)
+        values = np.fromiter(samples, dtype=np.float64)
         p50, p99 = np.percentile(values, [50, 99])
         return float(p50), float(p99), float(values.max())
 
@@ -191,6 +197,8 @@ class GeneratorNode(Node):
         self._state_received_at = -np.inf
         self._extract: Any = None  # message -> state vector (D,) for the current model
         self._quaternion: list[int] | None = None  # qx..qw positions in the model state
+        self._pose_slots: list[int] = []  # where each model dimension goes in a (7,) pose
+        self._pose_slots_for: tuple[str, ...] = ()
         #: "idle" (autostart may begin), "running", "done" (goal reached) or "stopped"
         #: (by ~/stop: only ~/start moves again).
         self.mode = "idle"
@@ -234,8 +242,9 @@ class GeneratorNode(Node):
             kind, topic = topics[output]
             self._outputs_publishers[output] = self.create_publisher(kind, topic, COMMAND_QOS)
         self._velocity_message = Float64MultiArray()
+        self._twist_message = TwistStamped()
+        self._twist_message.header.frame_id = values["twist_frame"]
         self._stamped = bool({"twist", "pose", "joint_state"} & set(self._outputs))
-        self._twist_frame = values["twist_frame"]
         self._pose_frame = values["pose_frame"]
         self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
         self._path_publisher = self.create_publisher(Path, "~/path", MODEL_QOS)
@@ -274,7 +283,7 @@ class GeneratorNode(Node):
             return lambda msg: select(msg)[0]
         index = conv.pose_index(names, f"state_source {source}")
         if source == "pose":
-            return lambda msg: conv.pose_to_array(msg.pose)[index]
+            return lambda msg: conv.pose_to_array(msg.pose)[index]  # (D,) of the 7 pose values
         assert self._tf is not None
         tf, base, tip = self._tf, self._values["base_frame"], self._values["tip_frame"]
         return lambda _msg: tf.lookup(base, tip)[index]
@@ -311,6 +320,8 @@ class GeneratorNode(Node):
             [names.index(q) for q in conv.QUATERNION_NAMES]
             if set(conv.QUATERNION_NAMES) <= set(names) else None
         )
+        if set(names) <= set(conv.POSE_NAMES):
+            self._pose_slots, self._pose_slots_for = conv.pose_index(names), names
         self.get_logger().info(f"model {type(model).__name__} {list(names)} from {origin}")
         if self.mode == "running":
             state = self._fresh_state()
@@ -445,6 +456,7 @@ class GeneratorNode(Node):
                                     throttle_duration_sec=1.0)
             self._publish_zero()
             return
+        computed = time.perf_counter()
         if result.done:
             self.mode = "done"
             self._publish_zero()
@@ -453,8 +465,8 @@ class GeneratorNode(Node):
         else:
             self._publish(state, reference, command)
         finished = time.perf_counter()
-        self._statistics.add(now, finished - started, now + (finished - started)
-                             - self._state_received_at)
+        self._statistics.add(now, computed - started, finished - started,
+                             now + (finished - started) - self._state_received_at)
 
     # ------------------------------------------------------------------ outputs
 
@@ -506,21 +518,24 @@ class GeneratorNode(Node):
         lookup = dict(zip(names, values))
         return np.array([lookup.get(joint, 0.0) for joint in self._controller_joints])
 
-    @staticmethod
-    def _pose_vector(names: tuple[str, ...], values: FloatArray) -> FloatArray:
+    def _pose_vector(self, names: tuple[str, ...], values: FloatArray) -> FloatArray:
+        """The model's values placed in a (7,) pose (0 position, identity orientation
+        for dimensions the model lacks)."""
+        slots = self._pose_slots if names == self._pose_slots_for else conv.pose_index(names)
         pose = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-        pose[conv.pose_index(names)] = values
+        pose[slots] = values
         return pose
 
     def _twist(
         self, names: tuple[str, ...], reference: FloatArray | None, command: FloatArray,
         stamp: Any,
     ) -> TwistStamped:
-        """Linear part from x, y, z; angular ``ω = 2 q̇ ⊗ q̄`` at the reference orientation."""
-        msg = TwistStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, self._twist_frame
+        """Linear part from x, y, z; angular ``ω = 2 q̇ ⊗ q̄`` at the reference orientation.
+        One message, refilled every tick (``publish`` serialises it at once)."""
+        msg = self._twist_message
+        msg.header.stamp = stamp
         rates = np.zeros(7)
-        rates[conv.pose_index(names)] = command
+        rates[self._pose_slots] = command
         conv.fill_vector3(msg.twist.linear, rates[:3])
         if reference is not None and self._quaternion is not None:
             q = self._pose_vector(names, reference)[3:]
@@ -543,10 +558,13 @@ class GeneratorNode(Node):
         self._path_publisher.publish(msg)
 
     def statistics(self) -> dict[str, float]:
-        """Achieved rate (Hz) and tick compute time p50/p99/max (s) over the last 5 s."""
+        """Over the last 5 s: achieved rate (Hz), tick compute time p50/p99/max (state →
+        command vector, s), whole tick with publishing p50/p99 (s)."""
         p50, p99, worst = self._statistics.duration_percentiles()
+        total_p50, total_p99, _ = self._statistics.duration_percentiles("totals")
         return {"achieved_rate_hz": self._statistics.achieved_rate(), "tick_p50_s": p50,
-                "tick_p99_s": p99, "tick_max_s": worst}
+                "tick_p99_s": p99, "tick_max_s": worst, "tick_total_p50_s": total_p50,
+                "tick_total_p99_s": total_p99}
 
     def _publish_diagnostics(self) -> None:
         stats = self.statistics()
@@ -564,6 +582,8 @@ class GeneratorNode(Node):
             KeyValue(key="tick_p50_us", value=f"{stats['tick_p50_s'] * 1e6:.1f}"),
             KeyValue(key="tick_p99_us", value=f"{stats['tick_p99_s'] * 1e6:.1f}"),
             KeyValue(key="tick_max_us", value=f"{stats['tick_max_s'] * 1e6:.1f}"),
+            KeyValue(key="tick_with_publish_p99_us",
+                     value=f"{stats['tick_total_p99_s'] * 1e6:.1f}"),
             KeyValue(key="model", value=type(self.model).__name__ if self.model else "none"),
             KeyValue(key="nonfinite_rejected", value=str(self.nonfinite_count)),
         ]
