@@ -225,7 +225,7 @@ def _vector(name: str, value: ArrayLike, n_dims: int) -> FloatArray:
     array = np.asarray(value, dtype=np.float64).reshape(-1)
     if array.shape != (n_dims,):
         raise ValueError(f"{name} must have shape ({n_dims},), got {np.shape(value)}")
-    if not np.isfinite(array).all():
+    if not math.isfinite(float(array.dot(array))):  # NaN/inf in any component
         raise ValueError(f"{name} has NaN or inf values: {array.tolist()}")
     return array
 
@@ -370,10 +370,12 @@ class DynamicalSystemModel(MotionModel):
         velocity = self._field(relative)
         s = safe_step(relative, velocity, dt)
         position = x + s * velocity
-        done = bool(
-            np.linalg.norm(position - self._goal) <= self.goal_tolerance_
-            and np.linalg.norm(self._attractor - self._goal) <= self.goal_tolerance_
-        )
+        tolerance = self.goal_tolerance_
+        error = position - self._goal
+        done = float(error.dot(error)) <= tolerance * tolerance
+        if done and tau > 0:
+            lag = self._attractor - self._goal
+            done = float(lag.dot(lag)) <= tolerance * tolerance
         return StepResult(position=position, velocity=velocity * (s / dt), done=done)
 
     # -- offline -------------------------------------------------------------------------
