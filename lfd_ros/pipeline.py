@@ -179,16 +179,19 @@ def _fit_cartesian_dmp(
 
 
 def _fit_seds(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
-    from lfd_ros.models.seds import SEDS
+    from lfd_ros.models.seds import AUTO_CANDIDATES, SEDS, select_n_components
 
-    model = SEDS(
-        n_components=config.n_components or 5,
-        objective=config.objective,
-        random_state=config.random_state,
-    )
-    model.fit(demos)
-    certificate = getattr(model, "certificate_", None)
     details: dict[str, Any] = {}
+    if config.n_components == AUTO:  # K by the BIC of the EM mixture of [x; ẋ]
+        model, _ = select_n_components(demos, candidates=AUTO_CANDIDATES, criterion="gmm_bic",
+                                       objective=config.objective,
+                                       random_state=config.random_state)
+        details["n_components_selected"] = model.n_components_
+    else:
+        model = SEDS(n_components=config.n_components, objective=config.objective,
+                     random_state=config.random_state)
+        model.fit(demos)
+    certificate = getattr(model, "certificate_", None)
     if certificate is not None:
         details["certificate_max_eigenvalue"] = float(np.max(certificate))
         details["certified"] = bool(np.max(certificate) < 0)

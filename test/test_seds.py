@@ -208,6 +208,49 @@ def test_select_n_components_sweeps_the_candidates(criterion: str) -> None:
     assert model.certified
 
 
+def clustered_demos(n_clusters: int, seed: int = 0) -> DemonstrationSet:
+    """Demonstrations whose samples ``[x; ẋ]`` form ``n_clusters`` Gaussian clumps.
+
+    Clump ``c`` sits at position ``p_c`` (on a half circle around the origin) with velocity
+    ``−p_c / 2`` (towards the target); each demonstration visits every clump in turn, its
+    samples scattered around the clump (positions σ = 0.1, velocities σ = 0.05).
+    """
+    rng = np.random.default_rng(seed)
+    angles = np.linspace(0.0, np.pi, n_clusters)
+    centres = 3.0 * np.column_stack([np.cos(angles), np.sin(angles)])
+    per_clump = 40
+    demos = []
+    for _ in range(3):
+        positions = np.repeat(centres, per_clump, axis=0)
+        velocities = -0.5 * positions + 0.05 * rng.standard_normal(positions.shape)
+        positions = positions + 0.1 * rng.standard_normal(positions.shape)
+        times = 0.01 * np.arange(positions.shape[0])
+        demos.append(Demonstration(times, positions, velocities=velocities))
+    return DemonstrationSet(demos)
+
+
+def test_gmm_bic_picks_more_components_for_more_clusters() -> None:
+    few, _ = select_n_components(clustered_demos(2), candidates=range(1, 9),
+                                 criterion="gmm_bic", random_state=0, **FAST)
+    many, scores = select_n_components(clustered_demos(6), candidates=range(1, 9),
+                                       criterion="gmm_bic", random_state=0, **FAST)
+    # One component per clump, plus at most one for the sample appended at the target.
+    assert few.n_components_ <= 3 < 6 <= many.n_components_
+    assert sorted(scores) == list(range(1, 9))
+    assert scores[many.n_components_] == min(scores.values())
+    assert few.certified and many.certified
+
+
+def test_gmm_bic_fits_seds_once_from_the_chosen_mixture() -> None:
+    demos = curved_demos()
+    model, _ = select_n_components(demos, candidates=(2, 3), criterion="gmm_bic",
+                                   random_state=0, **FAST)
+    direct = SEDS(model.n_components_, random_state=0, **FAST).fit(demos)
+    np.testing.assert_allclose(model.means_, direct.means_)
+    with pytest.raises(ValueError, match="criterion"):
+        select_n_components(demos, criterion="aic")
+
+
 # -- serialization -----------------------------------------------------------------------
 
 

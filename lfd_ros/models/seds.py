@@ -86,7 +86,23 @@ from lfd_ros.models.gmr import (
 FloatArray = NDArray[np.float64]
 Objective = Literal["mse", "likelihood"]
 
-__all__ = ["SEDS", "Objective", "select_n_components", "stability_certificate"]
+__all__ = [
+    "AUTO_CANDIDATES",
+    "DEFAULT_MARGIN",
+    "SEDS",
+    "Criterion",
+    "Objective",
+    "gmm_bic_scores",
+    "select_n_components",
+    "stability_certificate",
+]
+
+#: Default ``stability_margin`` ε per objective (scaled units), measured on LASA: see
+#: ``docs/seds.md``.
+DEFAULT_MARGIN: dict[str, float] = {"mse": 0.005, "likelihood": 0.01}
+
+#: Candidate K of the automatic choice (``select_n_components(criterion="gmm_bic")``).
+AUTO_CANDIDATES: tuple[int, ...] = tuple(range(3, 13))
 
 _LOG_DIAG_BOUNDS = (math.log(1e-4), math.log(1e3))
 _LOGIT_BOUNDS = (-30.0, 30.0)
@@ -366,8 +382,11 @@ class SEDS(DynamicalSystemModel):
         Largest number of L-BFGS-B iterations.
     reg_covar : float
         δ: covariance floor in scaled units (``Σ_x ⪰ δ I``, ``C ⪰ δ I``), also EM's.
-    stability_margin : float
-        ε > 0 in scaled units: ``A_k + A_kᵀ ⪯ −2ε I``.
+    stability_margin : float or None
+        ε > 0 in scaled units: ``A_k + A_kᵀ ⪯ −2ε I``. ``None`` (default): the measured
+        per-objective default :data:`DEFAULT_MARGIN`, 0.005 for ``"mse"`` and 0.01 for
+        ``"likelihood"`` (smaller margins made likelihood reproductions on LASA BendedLine
+        too slow to reach the target). The value used is ``stability_margin_``.
     em_max_iter : int
         EM iterations of the initial guess.
     shift_to_target, trim_speed, max_samples
@@ -389,6 +408,8 @@ class SEDS(DynamicalSystemModel):
         ``λ_max(A_k + A_kᵀ)``, 1/s; all < 0.
     initial_objective_, objective_ : float
         Objective (scaled units) at the initial guess and after optimisation.
+    stability_margin_ : float
+        ε used (``stability_margin`` or the objective's default).
     n_iter_ : int
         L-BFGS-B iterations. ``n_components_``, ``goal_tolerance_``, ``dt_`` as well.
     """
@@ -406,7 +427,7 @@ class SEDS(DynamicalSystemModel):
         tol: float = 1e-8,
         max_iter: int = 1000,
         reg_covar: float = 1e-6,
-        stability_margin: float = 0.01,
+        stability_margin: float | None = None,
         em_max_iter: int = 100,
         shift_to_target: bool = True,
         trim_speed: float | None = None,
@@ -437,9 +458,11 @@ class SEDS(DynamicalSystemModel):
             raise ValueError(f"objective must be 'mse' or 'likelihood', got {self.objective!r}")
         for name in ("tol", "reg_covar", "stability_margin"):
             value = getattr(self, name)
+            if name == "stability_margin" and value is None:
+                continue
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if self.stability_margin <= 0:
+        if self.stability_margin is not None and self.stability_margin <= 0:
             raise ValueError("stability_margin must be > 0 (A_k + A_kᵀ ≺ 0 strictly)")
         for name in ("max_iter", "em_max_iter"):
             value = getattr(self, name)
@@ -466,18 +489,35 @@ class SEDS(DynamicalSystemModel):
         self._fit_data(data)
         return self
 
-    def _fit_data(self, data: DSData) -> None:
+    def _scaled_samples(self, data: DSData) -> tuple[FloatArray, FloatArray, float, float]:
+        """Fitting samples in scaled units: ``(x / s_x, ẋ / s_ẋ, s_x, s_ẋ)``."""
         x, v = data.stacked(fit_stride(data.n_samples, self.max_samples))
-        k = _check_k(self.n_components, x.shape[0])
         sx = float(np.sqrt(np.mean(x * x))) or 1.0
         sv = float(np.sqrt(np.mean(v * v))) or 1.0
-        xs, vs = x / sx, v / sv
+        return x / sx, v / sv, sx, sv
+
+    def _initial_mixture(self, joint: FloatArray, k: int) -> GaussianMixture:
+        """The EM mixture of the scaled joint samples that the initial guess starts from."""
         delta = max(float(self.reg_covar), 1e-12)
         gmm = GaussianMixture(k, init=self.init, reg_covar=delta, max_iter=self.em_max_iter,
                               tol=1e-6, random_state=self.random_state)
-        gmm.fit(np.hstack([xs, vs]))
+        return gmm.fit(joint)
+
+    def _margin(self) -> float:
+        """ε actually used: ``stability_margin``, or the objective's default."""
+        if self.stability_margin is None:
+            return DEFAULT_MARGIN[self.objective]
+        return float(self.stability_margin)
+
+    def _fit_data(self, data: DSData, gmm: GaussianMixture | None = None) -> None:
+        xs, vs, sx, sv = self._scaled_samples(data)
+        k = _check_k(self.n_components, xs.shape[0])
+        delta = max(float(self.reg_covar), 1e-12)
+        if gmm is None or gmm.n_components != k:
+            gmm = self._initial_mixture(np.hstack([xs, vs]), k)
         k = gmm.n_components_
-        problem = _Problem(xs, vs, k, self.objective, float(self.stability_margin), delta)
+        self.stability_margin_ = self._margin()
+        problem = _Problem(xs, vs, k, self.objective, self.stability_margin_, delta)
         theta0 = problem.initial(gmm)
         self.initial_objective_ = problem.value_and_grad(theta0)[0]
         result = minimize(
@@ -598,6 +638,7 @@ class SEDS(DynamicalSystemModel):
             raise ValueError("certificate: missing from the model dict")
         p, m, c = _mixture_fields(data)
         model._set_mixture(p, m, c)
+        model.stability_margin_ = model._margin()
         return model
 
 
@@ -624,38 +665,72 @@ def _mean_dtw(model: SEDS, data: DSData, max_points: int = 200) -> float:
     return float(np.mean(distances))
 
 
+def gmm_bic_scores(data: DSData, candidates: Iterable[int], template: SEDS
+                   ) -> tuple[dict[int, float], dict[int, GaussianMixture]]:
+    """BIC of the EM mixture of the scaled joint fitting samples ``[x; ẋ]`` for each K.
+
+    The mixtures are exactly the ones SEDS starts its initial guess from (same samples,
+    scaling, initialisation and seed), so the chosen one is reused by the final fit. A
+    common scaling of the samples shifts every BIC by the same constant, so the choice of K
+    is that of the unscaled data.
+    """
+    xs, vs, _, _ = template._scaled_samples(data)
+    joint = np.hstack([xs, vs])
+    scores: dict[int, float] = {}
+    mixtures: dict[int, GaussianMixture] = {}
+    for k in candidates:
+        if k > joint.shape[0]:
+            continue
+        gmm = template._initial_mixture(joint, int(k))
+        if gmm.n_components_ != k:  # pragma: no cover - k-means always gives K clusters
+            continue
+        scores[int(k)] = gmm.bic(joint)
+        mixtures[int(k)] = gmm
+    return scores, mixtures
+
+
+Criterion = Literal["gmm_bic", "bic", "dtw"]
+
+
 def select_n_components(
     demos: DemonstrationSet | Demonstration | Iterable[Demonstration],
     candidates: Sequence[int] = (1, 2, 3, 4, 5, 6, 7),
-    criterion: Literal["bic", "dtw"] = "bic",
+    criterion: Criterion = "bic",
     **params: Any,
 ) -> tuple[SEDS, dict[int, float]]:
-    """Fit SEDS for each candidate K and keep the best by BIC or by mean DTW distance.
+    """Choose K for SEDS from ``candidates`` and return the model fitted at that K.
 
     The reference paper found no monotonic relation between K and the DTW distance of
-    reproductions to demonstrations, so K is chosen by a sweep: ``"bic"`` scores
-    ``−2 log L + p ln N`` of the joint mixture (cheap); ``"dtw"`` reproduces every
-    demonstration from its start and averages the DTW distances (each trajectory
-    subsampled to at most 200 points; position units).
+    reproductions to demonstrations, so K is chosen by a sweep:
+
+    * ``"gmm_bic"`` (recommended, used for ``n_components = 0`` by the pipeline with
+      :data:`AUTO_CANDIDATES`): the BIC ``−2 log L + p ln N`` of the plain EM Gaussian
+      mixture of the joint fitting samples ``[x; ẋ]`` (:func:`gmm_bic_scores`). Only EM is
+      run per candidate; SEDS is fitted once, at the chosen K, from that very mixture;
+    * ``"bic"``: the BIC of each fitted SEDS model's own joint mixture (one SEDS fit per
+      candidate). For the ``"mse"`` objective this is noisy: that fit is not a density fit;
+    * ``"dtw"``: one SEDS fit per candidate, every demonstration reproduced from its start
+      and the DTW distances averaged (each trajectory subsampled to at most 200 points;
+      position units).
 
     Parameters
     ----------
     demos : DemonstrationSet, Demonstration or iterable of them
     candidates : sequence of int
         K values to try (those larger than the samples are skipped).
-    criterion : {"bic", "dtw"}
+    criterion : {"gmm_bic", "bic", "dtw"}
     **params
         Other :class:`SEDS` hyperparameters.
 
     Returns
     -------
     model : SEDS
-        The best fitted model.
+        The model fitted at the chosen K.
     scores : dict of int to float
         Score of every K tried (lower is better).
     """
-    if criterion not in ("bic", "dtw"):
-        raise ValueError(f"criterion must be 'bic' or 'dtw', got {criterion!r}")
+    if criterion not in ("gmm_bic", "bic", "dtw"):
+        raise ValueError(f"criterion must be 'gmm_bic', 'bic' or 'dtw', got {criterion!r}")
     template = SEDS(**params)
     template._check_hyperparameters()
     data = prepare_ds_data(demos, shift_to_target=template.shift_to_target,
@@ -663,15 +738,22 @@ def select_n_components(
     limit = data.stacked(fit_stride(data.n_samples, template.max_samples))[0].shape[0]
     scores: dict[int, float] = {}
     best: SEDS | None = None
-    for k in candidates:
-        if k > limit:
-            continue
-        model = SEDS(**{**params, "n_components": int(k)})
-        model._fit_data(data)
-        score = _bic(model, data) if criterion == "bic" else _mean_dtw(model, data)
-        scores[int(k)] = score
-        if best is None or score < scores[best.n_components_]:
-            best = model
+    if criterion == "gmm_bic":
+        scores, mixtures = gmm_bic_scores(data, candidates, template)
+        if scores:
+            k_best = min(scores, key=scores.__getitem__)
+            best = SEDS(**{**params, "n_components": k_best})
+            best._fit_data(data, mixtures[k_best])
+    else:
+        for k in candidates:
+            if k > limit:
+                continue
+            model = SEDS(**{**params, "n_components": int(k)})
+            model._fit_data(data)
+            score = _bic(model, data) if criterion == "bic" else _mean_dtw(model, data)
+            scores[int(k)] = score
+            if best is None or score < scores[best.n_components_]:
+                best = model
     if best is None:
         raise ValueError(f"no candidate K in {list(candidates)} fits the {limit} samples")
     return best, scores
