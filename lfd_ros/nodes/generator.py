@@ -45,6 +45,7 @@ from collections import deque
 from typing import Any
 
 import numpy as np
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
@@ -220,10 +221,18 @@ class GeneratorNode(Node):
     def _create_io(self, values: dict[str, Any]) -> None:
         source = values["state_source"]
         self._tf: TransformListener | None = None
-        if source == "joint_state":
-            self.create_subscription(JointState, values["state_topic"], self._on_state, STATE_QOS)
-        elif source == "pose":
-            self.create_subscription(PoseStamped, values["state_topic"], self._on_state, STATE_QOS)
+        self._state_reader: Node | None = None
+        if source in ("joint_state", "pose"):
+            # The state is *taken* at tick time from a subscription of a helper node that no
+            # executor spins: no callback per state message competes with the control timer
+            # (at 1 kHz state that halves the period jitter), and every tick uses the newest
+            # sample (depth 1).
+            self._state_reader = rclpy.create_node(
+                f"{self.get_name()}_state_reader", namespace=self.get_namespace(),
+                context=self.context, start_parameter_services=False)
+            kind = JointState if source == "joint_state" else PoseStamped
+            self._state_subscription = self._state_reader.create_subscription(
+                kind, values["state_topic"], self._on_state, STATE_QOS)
         else:
             self._tf = TransformListener(self)
         self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
@@ -266,12 +275,32 @@ class GeneratorNode(Node):
 
     # ------------------------------------------------------------------ inputs
 
-    def _on_state(self, msg: Any) -> None:
+    def _on_state(self, msg: Any, received_at: float | None = None) -> None:
+        """A new state sample (``received_at``: time.monotonic() of its arrival)."""
         self._state_message = msg
-        self._state_received_at = time.monotonic()
+        self._state_received_at = time.monotonic() if received_at is None else received_at
+
+    def _poll_state(self) -> None:
+        """Take the newest state message waiting in the state subscription, if any."""
+        if self._state_reader is None:
+            return
+        subscription = self._state_subscription
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if taken is not None:
+            age = (time.time_ns() - taken[1]["received_timestamp"]) * 1e-9
+            self._on_state(taken[0], time.monotonic() - max(age, 0.0))
+
+    def destroy_node(self) -> None:
+        """Destroy the node and its state reader."""
+        if self._state_reader is not None:
+            self._state_reader.destroy_node()
+            self._state_reader = None
+        super().destroy_node()
 
     def _state_names(self) -> tuple[str, ...] | None:
         """Dimension names the state input offers, when known."""
+        self._poll_state()
         if self._values["state_source"] == "joint_state":
             return None if self._state_message is None else tuple(self._state_message.name)
         return conv.POSE_NAMES
@@ -373,6 +402,7 @@ class GeneratorNode(Node):
         """The state for the current model, or None if missing, stale or invalid."""
         if self._extract is None:
             return None
+        self._poll_state()
         if self._from_tf:
             assert self._tf is not None
             self._state_received_at = self._tf.received_at
