@@ -286,7 +286,7 @@ class DynamicalSystemModel(MotionModel):
 
     def _reset_online(self) -> None:
         self._goal = self.target_.copy()
-        self._attractor = self.target_.copy()
+        self._attractor = self._goal  # `is` the goal: settled
         self._running = False
 
     def _check_time_constant(self) -> None:
@@ -325,17 +325,17 @@ class DynamicalSystemModel(MotionModel):
 
     def set_goal(self, goal: FloatArray) -> None:
         """Move the target; during a motion the attractor follows with ``goal_time_constant``."""
-        new = _vector("goal", goal, self.n_dims)
+        new = _vector("goal", goal, self.n_dims).copy()
         self._goal = new
         if not self._running or self.goal_time_constant == 0:
-            self._attractor = new.copy()
+            self._attractor = new  # the goal itself: settled
 
     def start(self, state: FloatArray, velocity: FloatArray | None = None) -> None:
         """Begin a run from ``state`` (shape (D,)). A first-order DS ignores ``velocity``."""
         _vector("state", state, self.n_dims)
         if velocity is not None:
             _vector("velocity", velocity, self.n_dims)
-        self._attractor = self._goal.copy()
+        self._attractor = self._goal  # settled on the goal (step() never writes into it)
         self._running = True
 
     def velocity_at(self, state: FloatArray) -> FloatArray:
@@ -356,25 +356,29 @@ class DynamicalSystemModel(MotionModel):
         ``done`` once that position is within ``goal_tolerance_`` of the goal (and the
         attractor has reached the goal).
         """
+        # Control-loop hot path: scalar checks, and the attractor filter only while it moves.
         x = _vector("state", state, self.n_dims)
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
+        if not 0.0 < dt < math.inf or isinstance(dt, bool):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         if not self._running:
             self.start(x)
-        tau = self.goal_time_constant
-        if tau > 0:
-            self._attractor = self._goal + (self._attractor - self._goal) * math.exp(-dt / tau)
-        else:
-            self._attractor = self._goal.copy()
+        goal = self._goal
+        tolerance = self.goal_tolerance_
+        if self._attractor is not goal:  # moving towards a new goal (see set_goal)
+            tau = self.goal_time_constant
+            lag = (self._attractor - goal) * (math.exp(-dt / tau) if tau > 0 else 0.0)
+            if float(lag.dot(lag)) <= (1e-6 * tolerance) ** 2:
+                self._attractor = goal  # arrived: shared, so `is` tells it has settled
+            else:
+                self._attractor = goal + lag
         relative = x - self._attractor
         velocity = self._field(relative)
         s = safe_step(relative, velocity, dt)
         position = x + s * velocity
-        tolerance = self.goal_tolerance_
-        error = position - self._goal
+        error = position - goal
         done = float(error.dot(error)) <= tolerance * tolerance
-        if done and tau > 0:
-            lag = self._attractor - self._goal
+        if done and self._attractor is not goal:
+            lag = self._attractor - goal
             done = float(lag.dot(lag)) <= tolerance * tolerance
         return StepResult(position=position, velocity=velocity * (s / dt), done=done)
 
