@@ -22,7 +22,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from lfd_ros import conversions as conv
 from lfd_ros import synthetic
+from lfd_ros.errors import LfdError
 from lfd_ros.models.serialization import model_from_json, model_to_json
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.harness import RosHarness
@@ -376,3 +378,27 @@ def test_sim_robot_noise_and_latency(ros: RosHarness) -> None:
     # The command took effect only after its latency (clock of the same process).
     assert sim.get_clock().now().nanoseconds * 1e-9 - sent >= 0.45
     assert sim.state[1] < 0.0
+
+
+def test_tf_state_source_composes_the_newest_transforms_or_says_what_is_missing(
+    ros: RosHarness,
+) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from lfd_ros.nodes.tf_listener import LatestTransforms
+
+    types = get_typestore(Stores.ROS2_JAZZY).types  # TFMessage-like objects
+    transforms = LatestTransforms()
+    quarter = [0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)]
+    static = conv.make_transform_stamped(types, 0.0, "world", "base_link", [1, 0, 0, *quarter])
+    transforms.add(conv.make_tf_message(types, [static]), static=True)
+    for x in (0.1, 0.2):  # the newer sample wins
+        moving = conv.make_transform_stamped(types, x, "base_link", "tool0", [x, 0, 0, 0, 0, 0, 1])
+        transforms.add(conv.make_tf_message(types, [moving]), static=False)
+    np.testing.assert_allclose(transforms.lookup("world", "tool0"),
+                               [1.0, 0.2, 0.0, *quarter], atol=1e-12)
+    try:
+        import tf2_msgs  # noqa: F401
+    except ImportError:  # the PyPI wheels: the generator says what is missing
+        with pytest.raises(LfdError, match="state_source tf needs the tf2_msgs package"):
+            ros.add(GeneratorNode, parameter_overrides=[P("state_source", value="tf")])

@@ -26,13 +26,40 @@ TF_STATIC_QOS = QoSProfile(
 )
 
 
-class TransformListener:
-    """Keeps the newest transform of every edge; :meth:`lookup` composes a chain."""
+class LatestTransforms:
+    """The newest transform of every TF edge; :meth:`lookup` composes a chain.
 
-    def __init__(self, node: Node) -> None:
+    Takes ``tf2_msgs/TFMessage``-like messages (rclpy's, or any object with the same
+    fields), so it is testable without tf2_msgs.
+    """
+
+    def __init__(self) -> None:
         self._tree = TransformTree()
         #: time.monotonic() of the newest dynamic transform received.
         self.received_at = -np.inf
+
+    def add(self, msg: Any, static: bool) -> None:
+        """Store every transform of a TF message (``static``: from ``/tf_static``)."""
+        for transform in msg.transforms:
+            vector = conv.transform_to_array(transform.transform)
+            stamp = conv.stamp_to_seconds(transform.header.stamp)
+            self._tree.add(TransformSeries(transform.header.frame_id, transform.child_frame_id,
+                                           np.array([stamp]), vector[None, :], static))
+        if not static:
+            self.received_at = time.monotonic()
+
+    def lookup(self, base_frame: str, tip_frame: str) -> NDArray[np.float64]:
+        """Newest pose (7,) of ``tip_frame`` in ``base_frame``; MissingNameError if the
+        frames are unknown or not connected."""
+        _, transforms = self._tree.lookup(base_frame, tip_frame, np.array([0.0]))
+        return transforms[0]
+
+
+class TransformListener(LatestTransforms):
+    """:class:`LatestTransforms` fed by subscriptions to ``/tf`` and ``/tf_static``."""
+
+    def __init__(self, node: Node) -> None:
+        super().__init__()
         try:
             from tf2_msgs.msg import TFMessage
         except ImportError:
@@ -40,27 +67,6 @@ class TransformListener:
                 "state_source tf needs the tf2_msgs package of a ROS 2 installation; it is "
                 "not among the PyPI wheels (use state_source pose with a PoseStamped topic)"
             ) from None
-        node.create_subscription(TFMessage, "/tf", self.on_tf, TF_QOS)
-        node.create_subscription(TFMessage, "/tf_static", self.on_tf_static, TF_STATIC_QOS)
-
-    def _add(self, msg: Any, static: bool) -> None:
-        for transform in msg.transforms:
-            vector = conv.transform_to_array(transform.transform)
-            stamp = conv.stamp_to_seconds(transform.header.stamp)
-            self._tree.add(TransformSeries(transform.header.frame_id, transform.child_frame_id,
-                                           np.array([stamp]), vector[None, :], static))
-
-    def on_tf(self, msg: Any) -> None:
-        """A ``tf2_msgs/TFMessage`` from ``/tf``."""
-        self._add(msg, static=False)
-        self.received_at = time.monotonic()
-
-    def on_tf_static(self, msg: Any) -> None:
-        """A ``tf2_msgs/TFMessage`` from ``/tf_static``."""
-        self._add(msg, static=True)
-
-    def lookup(self, base_frame: str, tip_frame: str) -> NDArray[np.float64]:
-        """Newest pose (7,) of ``tip_frame`` in ``base_frame``; MissingNameError if the
-        frames are unknown or not connected."""
-        _, transforms = self._tree.lookup(base_frame, tip_frame, np.array([0.0]))
-        return transforms[0]
+        node.create_subscription(TFMessage, "/tf", lambda m: self.add(m, False), TF_QOS)
+        node.create_subscription(TFMessage, "/tf_static", lambda m: self.add(m, True),
+                                 TF_STATIC_QOS)
