@@ -1,8 +1,9 @@
-"""Motion models learned from demonstrations (ROS-free)."""
-
-from typing import Any
+"""Motion models learned from demonstrations (ROS-free), behind one interface
+(:class:`MotionModel`)."""
 
 from lfd_ros.models.base import MotionModel, StepResult
+from lfd_ros.models.cartesian_dmp import CartesianDMP
+from lfd_ros.models.dmp import DMP
 from lfd_ros.models.gmm import GaussianMixture
 from lfd_ros.models.gmr import GaussianMixtureRegression, GMRDynamics
 from lfd_ros.models.seds import SEDS, select_n_components
@@ -18,14 +19,3 @@ __all__ = [
     "StepResult",
     "select_n_components",
 ]
-
-#: DMP models, imported on first access as ``lfd_ros.models.DMP`` / ``.CartesianDMP``.
-_LAZY = {"DMP": "lfd_ros.models.dmp", "CartesianDMP": "lfd_ros.models.cartesian_dmp"}
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'lfd_ros.models' has no attribute {name!r}")

@@ -36,8 +36,7 @@ from lfd_ros import quaternion
 from lfd_ros.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
 from lfd_ros.models.base import MotionModel, StepResult
-from lfd_ros.models.bases import ALPHA_X
-from lfd_ros.models.dmp import DMP
+from lfd_ros.models.dmp import DMP, DMPHyperparameters
 from lfd_ros.models.inputs import DemonstrationsLike, as_demonstration_set, check_vector
 
 FloatArray = NDArray[np.float64]
@@ -106,7 +105,7 @@ def _mean_quaternion(qs: FloatArray) -> FloatArray:
     return from_rotation_vector(reference, rotation_vector(reference, qs).mean(axis=0))
 
 
-class CartesianDMP(MotionModel):
+class CartesianDMP(DMPHyperparameters, MotionModel):
     """DMP of a pose ``(x, y, z, qx, qy, qz, qw)``.
 
     Parameters are those of :class:`~lfd_ros.models.dmp.DMP`, applied to the three
@@ -123,43 +122,6 @@ class CartesianDMP(MotionModel):
     dmp_ : DMP
         The six-dimensional DMP on ``(x, y, z, ξx, ξy, ξz)`` (ξ relative to the goal).
     """
-
-    def __init__(
-        self,
-        n_weights: int = 50,
-        *,
-        formulation: str = "ijspeert2013",
-        regression: str = "ridge",
-        regularization: float = 1e-10,
-        alpha_z: float = 25.0,
-        beta_z: float | None = None,
-        alpha_x: float = ALPHA_X,
-        overlap: float = 0.7,
-        alpha_goal: float | None = None,
-        alpha_phase_stop: float = 0.0,
-        goal_tolerance: float = 1e-3,
-        amplitude_tolerance: float = 1e-2,
-    ) -> None:
-        self.n_weights = n_weights
-        self.formulation = formulation
-        self.regression = regression
-        self.regularization = regularization
-        self.alpha_z = alpha_z
-        self.beta_z = beta_z
-        self.alpha_x = alpha_x
-        self.overlap = overlap
-        self.alpha_goal = alpha_goal
-        self.alpha_phase_stop = alpha_phase_stop
-        self.goal_tolerance = goal_tolerance
-        self.amplitude_tolerance = amplitude_tolerance
-
-    def get_params(self) -> dict[str, Any]:
-        """Hyperparameters as given to ``__init__``."""
-        return {name: getattr(self, name) for name in DMP._PARAM_NAMES}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{key}={value!r}" for key, value in self.get_params().items())
-        return f"CartesianDMP({args})"
 
     # ------------------------------------------------------------------ fitting
 

@@ -96,7 +96,59 @@ class DMPParameters:
         return self.alpha_z * self.beta_z
 
 
-class DMP(MotionModel):
+class DMPHyperparameters:
+    """The hyperparameters shared by :class:`DMP` and
+    :class:`~lfd_ros.models.cartesian_dmp.CartesianDMP` (see :class:`DMP` for their
+    meaning), stored as given, scikit-learn style."""
+
+    def __init__(
+        self,
+        n_weights: int = 50,
+        *,
+        formulation: str = "ijspeert2013",
+        regression: str = "ridge",
+        regularization: float = 1e-10,
+        alpha_z: float = 25.0,
+        beta_z: float | None = None,
+        alpha_x: float = ALPHA_X,
+        overlap: float = 0.7,
+        alpha_goal: float | None = None,
+        alpha_phase_stop: float = 0.0,
+        goal_tolerance: float = 1e-3,
+        amplitude_tolerance: float = 1e-2,
+    ) -> None:
+        self.n_weights = n_weights
+        self.formulation = formulation
+        self.regression = regression
+        self.regularization = regularization
+        self.alpha_z = alpha_z
+        self.beta_z = beta_z
+        self.alpha_x = alpha_x
+        self.overlap = overlap
+        self.alpha_goal = alpha_goal
+        self.alpha_phase_stop = alpha_phase_stop
+        self.goal_tolerance = goal_tolerance
+        self.amplitude_tolerance = amplitude_tolerance
+        self._started = False
+
+    # ------------------------------------------------------------------ hyperparameters
+
+    _PARAM_NAMES = (
+        "n_weights", "formulation", "regression", "regularization", "alpha_z", "beta_z",
+        "alpha_x", "overlap", "alpha_goal", "alpha_phase_stop", "goal_tolerance",
+        "amplitude_tolerance",
+    )
+
+    def get_params(self) -> dict[str, Any]:
+        """Hyperparameters as given to ``__init__`` (scikit-learn convention)."""
+        return {name: getattr(self, name) for name in self._PARAM_NAMES}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{key}={value!r}" for key, value in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+
+class DMP(DMPHyperparameters, MotionModel):
     """Discrete DMP for any number of dimensions (Ijspeert et al. 2013).
 
     Parameters
@@ -150,52 +202,6 @@ class DMP(MotionModel):
     basis_ : PhaseBasis
         The basis functions.
     """
-
-    def __init__(
-        self,
-        n_weights: int = 50,
-        *,
-        formulation: str = "ijspeert2013",
-        regression: str = "ridge",
-        regularization: float = 1e-10,
-        alpha_z: float = 25.0,
-        beta_z: float | None = None,
-        alpha_x: float = ALPHA_X,
-        overlap: float = 0.7,
-        alpha_goal: float | None = None,
-        alpha_phase_stop: float = 0.0,
-        goal_tolerance: float = 1e-3,
-        amplitude_tolerance: float = 1e-2,
-    ) -> None:
-        self.n_weights = n_weights
-        self.formulation = formulation
-        self.regression = regression
-        self.regularization = regularization
-        self.alpha_z = alpha_z
-        self.beta_z = beta_z
-        self.alpha_x = alpha_x
-        self.overlap = overlap
-        self.alpha_goal = alpha_goal
-        self.alpha_phase_stop = alpha_phase_stop
-        self.goal_tolerance = goal_tolerance
-        self.amplitude_tolerance = amplitude_tolerance
-        self._started = False
-
-    # ------------------------------------------------------------------ hyperparameters
-
-    _PARAM_NAMES = (
-        "n_weights", "formulation", "regression", "regularization", "alpha_z", "beta_z",
-        "alpha_x", "overlap", "alpha_goal", "alpha_phase_stop", "goal_tolerance",
-        "amplitude_tolerance",
-    )
-
-    def get_params(self) -> dict[str, Any]:
-        """Hyperparameters as given to ``__init__`` (scikit-learn convention)."""
-        return {name: getattr(self, name) for name in self._PARAM_NAMES}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{key}={value!r}" for key, value in self.get_params().items())
-        return f"{type(self).__name__}({args})"
 
     def _check_params(self) -> DMPParameters:
         n = self.n_weights
