@@ -2,12 +2,13 @@
 
     .venv/bin/python benchmarks/bench_generator.py [--seconds 5]
 
-For each rate (100, 500, 1000 Hz) it runs, one after the other in this process:
+For each rate (100, 500, 1000 Hz), with a ``sim_robot`` process publishing the state at
+1 kHz to this process, one after the other under that same load:
 
 - a plain absolute-deadline loop (``time.sleep`` to ``t0 + k·T``): the floor a Python
   process can reach on this machine at this moment;
-- the generator node (rclpy timer, SingleThreadedExecutor) driving a 7-joint DMP, its
-  state coming from a ``sim_robot`` process at 1 kHz (velocity commands go back to it).
+- the generator node (rclpy timer, SingleThreadedExecutor) driving a 7-joint DMP from that
+  state (velocity commands go back to the simulator).
 
 Reported: achieved rate, period error |Δt − T| p50/p99/max, tick compute time (state →
 command vector → publish) p50/p99, and state-to-command latency (state arrival → command
@@ -67,37 +68,51 @@ def plain_loop(rate: float, seconds: float) -> np.ndarray:
     return wakes
 
 
-def row(name: str, starts: np.ndarray, period: float, extra: str = "") -> str:
-    errors = period_errors(starts, period) * 1e6
-    rate = (len(starts) - 1) / (starts[-1] - starts[0])
-    return (f"{name:<26} {rate:>9.1f} {np.percentile(errors, 50):>9.1f} "
-            f"{np.percentile(errors, 99):>9.1f} {errors.max():>9.1f} {extra}")
-
-
-def run_generator(rate: float, seconds: float, model_json: str, domain: int) -> dict:
+def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
+                  domain: int) -> list[dict]:
+    """With the simulator publishing and this process's DDS receiving, ``repeats`` times:
+    the plain loop, then the generator, for ``seconds`` each (the same background load for
+    both, alternating so that slow drifts of the machine hit both)."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     sim = subprocess.Popen(
         [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
          "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = []
     try:
         with RosHarness(domain_id=domain) as ros:
             generator = ros.add(GeneratorNode, parameter_overrides=[
                 Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
             generator._accept_model(model_from_json(model_json), "benchmark")
             assert ros.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
-            statistics = generator._statistics
-            for name in ("starts", "durations", "totals", "latencies"):  # room for the run
-                setattr(statistics, name, deque(maxlen=int(rate * seconds * 2)))
-            deadline = time.monotonic() + seconds
-            while time.monotonic() < deadline:
-                if generator.mode != "running":  # keep it moving: restart the motion
-                    generator._begin()
-                ros.executor.spin_once(timeout_sec=0.01)
-            return {name: np.array(getattr(statistics, name))
-                    for name in ("starts", "durations", "totals", "latencies")}
+            for _ in range(repeats):
+                plain = plain_loop(rate, seconds)  # the executor is not spun meanwhile
+                generator._last_tick = None
+                statistics = generator._statistics
+                for name in ("starts", "durations", "totals", "latencies"):  # room for the run
+                    setattr(statistics, name, deque(maxlen=int(rate * seconds * 2)))
+                deadline = time.monotonic() + seconds
+                while time.monotonic() < deadline:
+                    if generator.mode != "running":  # keep it moving: restart the motion
+                        generator._begin()
+                    ros.executor.spin_once(timeout_sec=0.01)
+                result = {name: np.array(getattr(statistics, name))
+                          for name in ("starts", "durations", "totals", "latencies")}
+                runs.append({"plain": plain, **result})
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=30)
+    return runs
+
+
+def median(values: list[float]) -> float:
+    return float(np.median(values))
+
+
+def timing(starts: np.ndarray, period: float) -> tuple[float, float, float, float]:
+    """Achieved rate (Hz) and period error p50, p99, max (µs) of tick start times."""
+    errors = period_errors(starts, period) * 1e6
+    return ((len(starts) - 1) / (starts[-1] - starts[0]),
+            *np.percentile(errors, [50, 99]), errors.max())
 
 
 def tick_compute(model_json: str, state: list[float], names: list[str], source: str,
@@ -154,51 +169,58 @@ def bench_fit(repeats: int = 3) -> list[float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     from lfd_ros.nodes.harness import unique_domain_id
 
     dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
                                            joints=tuple(ARM), model="dmp")).model)
-    print(f"generator timing, {args.seconds:.0f} s per run, {os.cpu_count()} cores\n")
+    print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, then "
+          f"{args.seconds:.0f} s generator) per rate, {os.cpu_count()} cores; each row is the "
+          "median over the repeats\n")
     print(f"{'loop':<26} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
           "   (period error in µs)")
     summary = []
     with unique_domain_id() as domain:
         for rate in (100.0, 500.0, 1000.0):
             period = 1.0 / rate
-            plain = plain_loop(rate, args.seconds)
-            print(row(f"plain loop {rate:.0f} Hz", plain, period))
-            result = run_generator(rate, args.seconds, dmp_json, domain)
-            compute, total = result["durations"] * 1e6, result["totals"] * 1e6
-            latency = result["latencies"] * 1e6
-            extra = (f"  compute p50/p99 {np.percentile(compute, 50):.0f}/"
-                     f"{np.percentile(compute, 99):.0f} µs, with publish "
-                     f"{np.percentile(total, 50):.0f}/{np.percentile(total, 99):.0f} µs, "
-                     f"state→command {np.percentile(latency, 50):.0f}/"
-                     f"{np.percentile(latency, 99):.0f} µs")
-            print(row(f"generator {rate:.0f} Hz", result["starts"], period, extra))
-            plain_p99 = np.percentile(period_errors(plain, period), 99)
-            node_p99 = np.percentile(period_errors(result["starts"], period), 99)
-            summary.append((rate, node_p99 / plain_p99))
-    print("\nperiod-error p99 ratio generator / plain loop: "
-          + ", ".join(f"{rate:.0f} Hz {ratio:.2f}" for rate, ratio in summary))
+            runs = run_generator(rate, args.seconds, args.repeats, dmp_json, domain)
+
+            plain = np.array([timing(run["plain"], period) for run in runs])
+            node = np.array([timing(run["starts"], period) for run in runs])
+            compute = [np.percentile(run["durations"], [50, 99]) * 1e6 for run in runs]
+            total = [np.percentile(run["totals"], [50, 99]) * 1e6 for run in runs]
+            latency = [np.percentile(run["latencies"], [50, 99]) * 1e6 for run in runs]
+            fmt = "{:<26} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.1f}"
+            print(fmt.format(f"plain loop {rate:.0f} Hz", *np.median(plain, axis=0)))
+            print(fmt.format(f"generator {rate:.0f} Hz", *np.median(node, axis=0))
+                  + f"  compute p50/p99 {median([c[0] for c in compute]):.0f}/"
+                  f"{median([c[1] for c in compute]):.0f} µs, with publish "
+                  f"{median([t[0] for t in total]):.0f}/{median([t[1] for t in total]):.0f}"
+                  f" µs, state→command {median([q[0] for q in latency]):.0f}/"
+                  f"{median([q[1] for q in latency]):.0f} µs")
+            ratios = node[:, 2] / plain[:, 2]
+            summary.append((rate, float(np.median(ratios)), ratios))
+    print("\nperiod-error p99 ratio generator / plain loop (median of the repeats; each): "
+          + "; ".join(f"{rate:.0f} Hz {ratio:.2f} ({', '.join(f'{r:.2f}' for r in each)})"
+                      for rate, ratio, each in summary))
 
     print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
           " | whole tick with publishing, µs")
 
-    def report(name: str, times: tuple[np.ndarray, np.ndarray]) -> None:
-        compute, total = times[0] * 1e6, times[1] * 1e6
-        print(f"  {name:<16} compute p50 {np.percentile(compute, 50):6.1f} p99 "
-              f"{np.percentile(compute, 99):6.1f} | with publish p50 "
-              f"{np.percentile(total, 50):6.1f} p99 {np.percentile(total, 99):6.1f}")
+    def report(name: str, *arguments: object) -> None:
+        runs = [tick_compute(*arguments) for _ in range(args.repeats)]  # type: ignore[arg-type]
+        c = np.median([np.percentile(r[0], [50, 99]) for r in runs], axis=0) * 1e6
+        t = np.median([np.percentile(r[1], [50, 99]) for r in runs], axis=0) * 1e6
+        print(f"  {name:<16} compute p50 {c[0]:6.1f} p99 {c[1]:6.1f} | with publish p50 "
+              f"{t[0]:6.1f} p99 {t[1]:6.1f}   (median of {args.repeats} runs)")
 
-    report("DMP, 7 joints", tick_compute(dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8],
-                                          ARM, "joint"))
+    report("DMP, 7 joints", dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
     try:
         seds_json = model_to_json(fit(FitConfig(
             bags=(str(ROOT / "bags/planar_c_shape"),), topic="/stylus/point",
             dims=("x", "y"), model="seds", n_components=7)).model)
-        report("SEDS K=7, 2-D", tick_compute(seds_json, [-0.10, 0.03], ["x", "y"], "pose"))
+        report("SEDS K=7, 2-D", seds_json, [-0.10, 0.03], ["x", "y"], "pose")
     except ImportError as err:
         print(f"  SEDS: not available ({err})")
 

@@ -15,8 +15,7 @@ Conventions: states are 1-D arrays of shape ``(D,)`` in the units of the demonst
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,9 +23,8 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class StepResult:
-    """Outcome of one control tick.
+class StepResult(NamedTuple):
+    """Outcome of one control tick (a named tuple: cheap to make in a control loop).
 
     Attributes
     ----------

@@ -222,7 +222,10 @@ def safe_step(relative: FloatArray, velocity: FloatArray, dt: float) -> float:
 
 
 def _vector(name: str, value: ArrayLike, n_dims: int) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64).reshape(-1)
+    if value.__class__ is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+        array = value  # the control loop's case: no conversion
+    else:
+        array = np.asarray(value, dtype=np.float64).reshape(-1)
     if array.shape != (n_dims,):
         raise ValueError(f"{name} must have shape ({n_dims},), got {np.shape(value)}")
     if not math.isfinite(float(array.dot(array))):  # NaN/inf in any component

@@ -142,6 +142,8 @@ class GaussianMixtureRegression:
         self._w_matrix = np.hstack([pm, -0.5 * precision.reshape(p.size, -1)])
         self._a_flat = self.A.reshape(p.size, -1)
         self._b_centred = self.b + np.einsum("koi,i->ko", self.A, centre)
+        self._mixed = np.hstack([self._a_flat, self._b_centred])  # (K, O·I + O), one matmul
+        self._n_a = self._a_flat.shape[1]
         self._n_in, self._n_out = i.size, o.size
 
     @property
@@ -194,9 +196,9 @@ class GaussianMixtureRegression:
         xc = x - self._centre
         features = np.concatenate((xc, np.multiply.outer(xc, xc).ravel()))
         log_w = self._w_const + self._w_matrix @ features
-        w = np.exp(log_w - log_w.max())
-        w /= w.sum()
-        return (w @ self._a_flat).reshape(self._n_out, self._n_in) @ xc + w @ self._b_centred
+        weights = np.exp(log_w - log_w.max())  # h_k up to their sum
+        mixed = (weights @ self._mixed) / weights.sum()  # Σ h_k [vec A_k, b_k]
+        return mixed[: self._n_a].reshape(self._n_out, self._n_in) @ xc + mixed[self._n_a :]
 
     def _points(self, x: ArrayLike) -> FloatArray:
         points = np.asarray(x, dtype=np.float64)

@@ -310,7 +310,9 @@ class GeneratorNode(Node):
         if source == "joint_state":
             select = conv.JointStateSelector(names, self._values["state_topic"])
             return lambda msg: select(msg)[0]
-        index = conv.pose_index(names, f"state_source {source}")
+        index: Any = conv.pose_index(names, f"state_source {source}")
+        if index == list(range(index[0], index[-1] + 1)):
+            index = slice(index[0], index[-1] + 1)  # a view, e.g. x, y → [0:2]
         if source == "pose":
             return lambda msg: conv.pose_to_array(msg.pose)[index]  # (D,) of the 7 pose values
         assert self._tf is not None
