@@ -369,10 +369,7 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         return {
             "type": TYPE,
             "version": VERSION,
-            "hyperparameters": {
-                key: (value.item() if isinstance(value, np.generic) else value)
-                for key, value in self.get_params().items()
-            },
+            "hyperparameters": self.json_params(),
             "names": list(self.names_),
             "start": self.start_.tolist(),
             "goal": self.goal_.tolist(),

@@ -143,6 +143,13 @@ class DMPHyperparameters:
         """Hyperparameters as given to ``__init__`` (scikit-learn convention)."""
         return {name: getattr(self, name) for name in self._PARAM_NAMES}
 
+    def json_params(self) -> dict[str, Any]:
+        """:meth:`get_params` with numpy scalars as plain Python numbers (JSON-safe)."""
+        return {
+            key: (value.item() if isinstance(value, np.generic) else value)
+            for key, value in self.get_params().items()
+        }
+
     def __repr__(self) -> str:
         args = ", ".join(f"{key}={value!r}" for key, value in self.get_params().items())
         return f"{type(self).__name__}({args})"
@@ -902,10 +909,7 @@ class DMP(DMPHyperparameters, MotionModel):
         return {
             "type": TYPE,
             "version": VERSION,
-            "hyperparameters": {
-                key: (value.item() if isinstance(value, np.generic) else value)
-                for key, value in self.get_params().items()
-            },
+            "hyperparameters": self.json_params(),
             "names": list(self.names_),
             "weights": self.weights_.tolist(),
             "start": self.start_.tolist(),
