@@ -8,6 +8,8 @@ The LASA data's license forbids redistribution: it is never committed, and comes
     PYTHONPATH=. .venv/bin/python benchmarks/bench_seds.py --select-k --objectives mse
     PYTHONPATH=. .venv/bin/python benchmarks/bench_seds.py --select-k gmm_bic \
         --objectives mse
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_seds.py --select-k gmm_bic \
+        --objectives mse --n-init 3
 
 Protocol, per shape (7 demonstrations × 1000 samples, positions in mm, the dataset's own
 velocities ``vel`` in mm/s, every demonstration ending at the origin):
@@ -38,7 +40,8 @@ velocities ``vel`` in mm/s, every demonstration ending at the origin):
 * **certificate**: fraction of SEDS models with every ``λ_max(A_k + A_kᵀ) < 0``;
 * **fit time**: wall-clock ``fit`` (preprocessing, EM, optimisation), s; with
   ``--select-k`` the whole selection per shape (``select_n_components``): ``bic``, six
-  SEDS fits over K = 3..8; ``gmm_bic``, ten EM fits over K = 3..12 and one SEDS fit.
+  SEDS fits over K = 3..8; ``gmm_bic``, ten EM fits over K = 3..12 and one SEDS fit
+  (with ``--n-init N``: N SEDS optimisations, from that EM mixture and N − 1 more).
 
 Also timed: one single-point GMR evaluation (``GaussianMixtureRegression.predict_one``
 and ``SEDS.velocity_at``) at K = 7 in 2-D.
@@ -210,14 +213,16 @@ SELECT_CANDIDATES = {"bic": tuple(range(3, 9)), "gmm_bic": AUTO_CANDIDATES}
 
 
 def fit_shape(demos: DemonstrationSet, objective: str, k: int,
-              select: str | None) -> tuple[SEDS, float]:
+              select: str | None, n_init: int = 1) -> tuple[SEDS, float]:
     """SEDS at K = k, or K chosen by ``select_n_components(criterion=select)`` over
-    :data:`SELECT_CANDIDATES` (the time includes the selection)."""
+    :data:`SELECT_CANDIDATES` (the time includes the selection); ``n_init`` EM
+    initialisations per SEDS fit, the lowest final objective kept."""
     if not select:
-        return fit_timed(SEDS(k, objective=objective, random_state=0), demos)
+        return fit_timed(SEDS(k, objective=objective, random_state=0, n_init=n_init), demos)
     start = time.perf_counter()
     model, _ = select_n_components(demos, candidates=SELECT_CANDIDATES[select],
-                                   criterion=select, objective=objective, random_state=0)
+                                   criterion=select, objective=objective, random_state=0,
+                                   n_init=n_init)
     return model, time.perf_counter() - start
 
 
@@ -231,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
                              "with no value) or 'gmm_bic' (BIC of the EM mixture of [x; ẋ] "
                              "over 3..12); GMR uses the first objective's K")
     parser.add_argument("--objectives", default="mse,likelihood")
+    parser.add_argument("--n-init", type=int, default=1,
+                        help="SEDS: EM initialisations per fit (seeds derived from 0), "
+                             "the lowest final objective kept; K selection unchanged")
     parser.add_argument("--sub-sample", type=int, default=7,
                         help="metrics on every n-th sample of each demonstration")
     parser.add_argument("--png", type=Path, default=None)
@@ -246,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         demos = load_shape(name)
         fitted = {}
         for objective in objectives:
-            fitted[f"SEDS {objective}"] = fit_shape(demos, objective, k, args.select_k)
+            fitted[f"SEDS {objective}"] = fit_shape(demos, objective, k, args.select_k,
+                                                    args.n_init)
         k_gmr = fitted[f"SEDS {objectives[0]}"][0].n_components_ if args.select_k else k
         fitted["GMR (unconstrained)"] = fit_timed(GMRDynamics(k_gmr, random_state=0), demos)
         for label, (model, seconds) in fitted.items():
@@ -263,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
         k_text = f"K by {what} over {ks[0]}..{ks[-1]} per shape"
     else:
         k_text = f"K = {k}"
+    if args.n_init > 1:
+        k_text += f", SEDS best of {args.n_init} initialisations"
     print(f"\nLASA, {len(shapes)} single-pattern shapes, {k_text}, 7 demonstrations each, "
           f"metrics on every {args.sub_sample}th training sample\n")
     print("| model | mean K | RMSE (mm/s) | ‖e‖ RMS (mm/s) | e-dot | DTW median [IQR] (mm) | "

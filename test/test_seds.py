@@ -251,6 +251,26 @@ def test_gmm_bic_fits_seds_once_from_the_chosen_mixture() -> None:
         select_n_components(demos, criterion="aic")
 
 
+def test_more_initialisations_keep_the_lowest_objective() -> None:
+    demos = curved_demos()
+    one = SEDS(3, random_state=0, **FAST).fit(demos)
+    three = SEDS(3, random_state=0, n_init=3, **FAST).fit(demos)
+    assert three.init_objectives_.shape == (3,)
+    assert three.init_objectives_[0] == pytest.approx(one.objective_, rel=1e-12)
+    assert three.objective_ == three.init_objectives_.min() <= one.objective_
+    assert three.certified
+    # select_n_components passes n_init to the final fit; the selection is unchanged.
+    chosen, scores = select_n_components(demos, candidates=(2, 3), criterion="gmm_bic",
+                                         random_state=0, n_init=3, **FAST)
+    plain, plain_scores = select_n_components(demos, candidates=(2, 3), criterion="gmm_bic",
+                                              random_state=0, **FAST)
+    assert scores == plain_scores and chosen.n_components_ == plain.n_components_
+    assert chosen.init_objectives_.shape == (3,)
+    assert chosen.objective_ <= plain.objective_
+    with pytest.raises(ValueError, match="n_init"):
+        select_n_components(demos, candidates=(2,), criterion="gmm_bic", n_init=0)
+
+
 # -- serialization -----------------------------------------------------------------------
 
 
@@ -265,6 +285,10 @@ def test_round_trip_through_json_keeps_the_field_and_the_certificate() -> None:
     assert np.allclose(loaded.certificate_, model.certificate_)
     assert loaded.to_dict() == data
     assert loaded.goal_tolerance_ == model.goal_tolerance_
+    assert data["hyperparameters"]["n_init"] == 1
+    # Files written before n_init existed load with the default, one initialisation.
+    del data["hyperparameters"]["n_init"]
+    assert SEDS.from_dict(data).n_init == 1
 
 
 def test_from_dict_refuses_an_unstable_mixture_and_bad_fields() -> None:
@@ -328,6 +352,9 @@ def test_nan_and_single_sample_demonstrations_are_value_errors() -> None:
         ({"objective": "mae"}, "objective"),
         ({"stability_margin": 0.0}, "stability_margin"),
         ({"max_iter": -1}, "max_iter"),
+        ({"n_init": 0}, "n_init"),
+        ({"n_init": 1.5}, "n_init"),
+        ({"n_init": True}, "n_init"),
         ({"n_components": 0}, "n_components"),
         ({"init": "spectral"}, "init"),
         ({"goal_time_constant": -1.0}, "goal_time_constant"),

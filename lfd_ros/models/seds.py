@@ -93,6 +93,7 @@ __all__ = [
     "Criterion",
     "Objective",
     "gmm_bic_scores",
+    "init_seeds",
     "select_n_components",
     "stability_certificate",
 ]
@@ -376,6 +377,12 @@ class SEDS(DynamicalSystemModel):
         EM initialisation of the initial guess.
     random_state : int, optional
         Seed of the k-means++ seeding.
+    n_init : int
+        Number of EM initialisations, >= 1 (as in scikit-learn's ``GaussianMixture``). The
+        SEDS optimisation is run from each and the fit with the lowest final objective
+        (``objective_``, the fit's own) is kept. The first uses ``random_state`` itself (so
+        ``n_init = 1`` is the single fit, and more initialisations never end higher); the
+        others use seeds derived from it (:func:`init_seeds`).
     tol : float
         L-BFGS-B stops when the relative objective decrease falls below ``tol``.
     max_iter : int
@@ -407,7 +414,10 @@ class SEDS(DynamicalSystemModel):
     certificate_ : ndarray, shape (K,)
         ``λ_max(A_k + A_kᵀ)``, 1/s; all < 0.
     initial_objective_, objective_ : float
-        Objective (scaled units) at the initial guess and after optimisation.
+        Objective (scaled units) at the initial guess and after optimisation (of the
+        initialisation kept when ``n_init > 1``).
+    init_objectives_ : ndarray, shape (n_init,)
+        Final objective from every initialisation (the first is ``random_state``'s).
     stability_margin_ : float
         ε used (``stability_margin`` or the objective's default).
     n_iter_ : int
@@ -424,6 +434,7 @@ class SEDS(DynamicalSystemModel):
         objective: Objective = "mse",
         init: InitMethod = "kmeans",
         random_state: int | None = 0,
+        n_init: int = 1,
         tol: float = 1e-8,
         max_iter: int = 1000,
         reg_covar: float = 1e-6,
@@ -439,6 +450,7 @@ class SEDS(DynamicalSystemModel):
         self.objective = objective
         self.init = init
         self.random_state = random_state
+        self.n_init = n_init
         self.tol = tol
         self.max_iter = max_iter
         self.reg_covar = reg_covar
@@ -468,6 +480,9 @@ class SEDS(DynamicalSystemModel):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        n_init = self.n_init
+        if isinstance(n_init, bool) or not isinstance(n_init, (int, np.integer)) or n_init < 1:
+            raise ValueError(f"n_init must be an integer >= 1, got {n_init!r}")
         self._check_time_constant()
 
     def fit(self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]) -> SEDS:
@@ -496,11 +511,12 @@ class SEDS(DynamicalSystemModel):
         sv = float(np.sqrt(np.mean(v * v))) or 1.0
         return x / sx, v / sv, sx, sv
 
-    def _initial_mixture(self, joint: FloatArray, k: int) -> GaussianMixture:
-        """The EM mixture of the scaled joint samples that the initial guess starts from."""
+    def _initial_mixture(self, joint: FloatArray, k: int, seed: int | None) -> GaussianMixture:
+        """The EM mixture of the scaled joint samples that an initial guess starts from
+        (``seed``: ``random_state`` for the first initialisation, see :func:`init_seeds`)."""
         delta = max(float(self.reg_covar), 1e-12)
         gmm = GaussianMixture(k, init=self.init, reg_covar=delta, max_iter=self.em_max_iter,
-                              tol=1e-6, random_state=self.random_state)
+                              tol=1e-6, random_state=seed)
         return gmm.fit(joint)
 
     def _margin(self) -> float:
@@ -510,24 +526,41 @@ class SEDS(DynamicalSystemModel):
         return float(self.stability_margin)
 
     def _fit_data(self, data: DSData, gmm: GaussianMixture | None = None) -> None:
+        """Fit from ``n_init`` EM initialisations and keep the lowest final objective.
+
+        ``gmm``, if given with the right K, is the first initialisation's mixture (the one
+        ``random_state`` gives, as :func:`gmm_bic_scores` computes it); the others are
+        fitted with the seeds of :func:`init_seeds`.
+        """
         xs, vs, sx, sv = self._scaled_samples(data)
         k = _check_k(self.n_components, xs.shape[0])
         delta = max(float(self.reg_covar), 1e-12)
-        if gmm is None or gmm.n_components != k:
-            gmm = self._initial_mixture(np.hstack([xs, vs]), k)
-        k = gmm.n_components_
+        joint = np.hstack([xs, vs])
         self.stability_margin_ = self._margin()
-        problem = _Problem(xs, vs, k, self.objective, self.stability_margin_, delta)
-        theta0 = problem.initial(gmm)
-        self.initial_objective_ = problem.value_and_grad(theta0)[0]
-        result = minimize(
-            problem.value_and_grad, theta0, jac=True, method="L-BFGS-B",
-            bounds=problem.layout.bounds(),
-            options={"maxiter": int(self.max_iter), "ftol": float(self.tol), "gtol": 1e-10,
-                     "maxcor": 30},
-        )
-        theta = result.x if result.fun <= self.initial_objective_ else theta0
-        self.objective_ = float(min(result.fun, self.initial_objective_))
+        best: tuple[float, float, FloatArray, Any, _Problem] | None = None
+        objectives = []
+        for i, seed in enumerate(init_seeds(self.random_state, int(self.n_init))):
+            mixture = gmm if i == 0 and gmm is not None and gmm.n_components == k else None
+            if mixture is None:
+                mixture = self._initial_mixture(joint, k, seed)
+            problem = _Problem(xs, vs, mixture.n_components_, self.objective,
+                               self.stability_margin_, delta)
+            theta0 = problem.initial(mixture)
+            initial = problem.value_and_grad(theta0)[0]
+            result = minimize(
+                problem.value_and_grad, theta0, jac=True, method="L-BFGS-B",
+                bounds=problem.layout.bounds(),
+                options={"maxiter": int(self.max_iter), "ftol": float(self.tol),
+                         "gtol": 1e-10, "maxcor": 30},
+            )
+            theta = result.x if result.fun <= initial else theta0
+            objective = float(min(result.fun, initial))
+            objectives.append(objective)
+            if best is None or objective < best[1]:
+                best = (initial, objective, theta, result, problem)
+        assert best is not None  # n_init >= 1
+        self.initial_objective_, self.objective_, theta, result, problem = best
+        self.init_objectives_ = np.asarray(objectives)
         self.n_iter_ = int(result.nit)
         self.optimizer_message_ = str(result.message)
         priors, means, covs = self._joint_mixture(problem, theta, sx, sv)
@@ -642,6 +675,17 @@ class SEDS(DynamicalSystemModel):
         return model
 
 
+def init_seeds(random_state: int | None, n_init: int) -> list[int | None]:
+    """EM seeds of the ``n_init`` initialisations: ``random_state`` itself first, then
+    seeds derived from it by :class:`numpy.random.SeedSequence` (``[random_state, i]``);
+    all ``None`` (fresh entropy) when ``random_state`` is None."""
+    if random_state is None:
+        return [None] * n_init
+    return [int(random_state)] + [
+        int(np.random.SeedSequence([int(random_state), i]).generate_state(1)[0])
+        for i in range(1, n_init)]
+
+
 def _bic(model: SEDS, data: DSData) -> float:
     x, v = data.stacked()
     log_l = model.log_likelihood(x + model.target_, v)
@@ -681,7 +725,7 @@ def gmm_bic_scores(data: DSData, candidates: Iterable[int], template: SEDS
     for k in candidates:
         if k > joint.shape[0]:
             continue
-        gmm = template._initial_mixture(joint, int(k))
+        gmm = template._initial_mixture(joint, int(k), template.random_state)
         if gmm.n_components_ != k:  # pragma: no cover - k-means always gives K clusters
             continue
         scores[int(k)] = gmm.bic(joint)
@@ -720,7 +764,10 @@ def select_n_components(
         K values to try (those larger than the samples are skipped).
     criterion : {"gmm_bic", "bic", "dtw"}
     **params
-        Other :class:`SEDS` hyperparameters.
+        Other :class:`SEDS` hyperparameters. ``n_init`` applies to the SEDS fits only:
+        with ``"gmm_bic"`` the selection (one EM mixture per candidate, seeded with
+        ``random_state``) is unchanged, and the final fit at the chosen K starts from that
+        mixture and ``n_init − 1`` further ones.
 
     Returns
     -------
