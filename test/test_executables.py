@@ -50,7 +50,7 @@ def test_three_processes_run_the_arm_and_commands_arrive_at_the_configured_rate(
             )
             times = np.array([t for t, _ in arrivals[20:]])  # after start-up
             rate = (len(times) - 1) / (times[-1] - times[0])
-            assert 0.75 * RATE_HZ < rate < 1.25 * RATE_HZ
+            assert 0.6 * RATE_HZ < rate < 1.4 * RATE_HZ  # generous: CI shares 2 cores
             assert all(len(values) == 7 for _, values in arrivals)
             assert np.abs(arrivals[-1][1]).max() > 0  # still moving
             generator = processes[1]

@@ -325,7 +325,9 @@ def test_stop_and_shutdown_publish_zero(ros: RosHarness) -> None:
 def test_hot_swap_keeps_the_command_within_the_acceleration_limit(ros: RosHarness) -> None:
     commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
     rate, max_acceleration = 100.0, 4.0
-    sim, generator = arm_setup(ros, P("max_acceleration", value=[max_acceleration]))
+    # A generous state timeout: a watchdog stop (immediate zero) is not what this tests.
+    sim, generator = arm_setup(ros, P("max_acceleration", value=[max_acceleration]),
+                               P("state_timeout", value=5.0))
     publisher = model_publisher(ros)
     publisher.publish(String(data=arm_model_json()))
     assert ros.spin_until(lambda: len(commands.messages) > 60, 60)
@@ -371,12 +373,12 @@ def test_sim_robot_noise_and_latency(ros: RosHarness) -> None:
     measured = np.array([m.position for m in states.messages])
     assert 0.005 < measured.std() < 0.02  # noise on the published state, not on the truth
     np.testing.assert_array_equal(sim.state, [0.0, 0.0])
+    sent = sim.get_clock().now().nanoseconds * 1e-9  # before publishing: arrival is later
     commands.publish(Float64MultiArray(data=[1.0, -1.0]))
     assert ros.spin_until(lambda: sim.commands_received == 1, 30)
-    sent = sim.get_clock().now().nanoseconds * 1e-9
     assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
-    # The command took effect only after its latency (clock of the same process).
-    assert sim.get_clock().now().nanoseconds * 1e-9 - sent >= 0.45
+    # The command took effect no earlier than its latency after it was sent.
+    assert sim.get_clock().now().nanoseconds * 1e-9 - sent >= 0.5 - 1e-3
     assert sim.state[1] < 0.0
 
 
@@ -402,3 +404,20 @@ def test_tf_state_source_composes_the_newest_transforms_or_says_what_is_missing(
     except ImportError:  # the PyPI wheels: the generator says what is missing
         with pytest.raises(LfdError, match="state_source tf needs the tf2_msgs package"):
             ros.add(GeneratorNode, parameter_overrides=[P("state_source", value="tf")])
+
+
+def test_generator_loads_its_model_from_a_file_and_names_a_bad_one(
+    ros: RosHarness, tmp_path: Any
+) -> None:
+    from lfd_ros.models.serialization import ModelFormatError
+
+    good = tmp_path / "arm.json"
+    good.write_text(arm_model_json())
+    sim, generator = arm_setup(ros, P("model_file", value=str(good)))
+    assert generator.model is not None and list(generator.model.names_) == ARM
+    assert ros.spin_until(lambda: generator.mode == "done", 60)
+    assert np.abs(sim.state - ARM_GOAL).max() < 5e-3
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"type": "DMP", "version": 1, "names": ARM}))
+    with pytest.raises(ModelFormatError, match=r"bad\.json"):
+        ros.add(GeneratorNode, "generator2", parameter_overrides=[P("model_file", value=str(bad))])

@@ -171,7 +171,7 @@ class TickStatistics:
             return 0.0
         return (len(self.starts) - 1) / (self.starts[-1] - self.starts[0])
 
-    def duration_percentiles(self, which: str = "durations") -> tuple[float, float, float]:
+    def percentiles(self, which: str = "durations") -> tuple[float, float, float]:
         """p50, p99 and max of the tick compute time (or ``"totals"``, ``"latencies"``), s."""
         samples = getattr(self, which)
         if not samples:
@@ -592,8 +592,8 @@ class GeneratorNode(Node):
     def statistics(self) -> dict[str, float]:
         """Over the last 5 s: achieved rate (Hz), tick compute time p50/p99/max (state →
         command vector, s), whole tick with publishing p50/p99 (s)."""
-        p50, p99, worst = self._statistics.duration_percentiles()
-        total_p50, total_p99, _ = self._statistics.duration_percentiles("totals")
+        p50, p99, worst = self._statistics.percentiles()
+        total_p50, total_p99, _ = self._statistics.percentiles("totals")
         return {"achieved_rate_hz": self._statistics.achieved_rate(), "tick_p50_s": p50,
                 "tick_p99_s": p99, "tick_max_s": worst, "tick_total_p50_s": total_p50,
                 "tick_total_p99_s": total_p99}
