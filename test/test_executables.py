@@ -30,6 +30,13 @@ def start(executable: str, *arguments: str, domain_id: int) -> subprocess.Popen[
 
 def test_three_processes_run_the_arm_and_commands_arrive_at_the_configured_rate() -> None:
     with unique_domain_id() as domain_id:
+        # The observer subscribes first, so it sees the commands from the first one on.
+        harness = RosHarness(domain_id=domain_id)
+        arrivals: list[tuple[float, list[float]]] = []
+        node = harness.node("observer")
+        node.create_subscription(
+            Float64MultiArray, "/forward_velocity_controller/commands",
+            lambda msg: arrivals.append((time.monotonic(), list(msg.data))), 10)
         processes = [
             start("sim_robot", "--params-file", "config/sim_robot.yaml", domain_id=domain_id),
             start("generator", "--params-file", "config/generator.yaml",
@@ -38,14 +45,9 @@ def test_three_processes_run_the_arm_and_commands_arrive_at_the_configured_rate(
                   "-p", "bag_paths:=[bags/arm_7dof]",
                   "-p", f"joints:=[{','.join(ARM)}]", domain_id=domain_id),
         ]
-        harness = RosHarness(domain_id=domain_id)
-        arrivals: list[tuple[float, list[float]]] = []
         try:
-            node = harness.node("observer")
-            node.create_subscription(
-                Float64MultiArray, "/forward_velocity_controller/commands",
-                lambda msg: arrivals.append((time.monotonic(), list(msg.data))), 10)
-            assert harness.spin_until(lambda: len(arrivals) >= 120, timeout=120), (
+            # The motion lasts about 3 s (≈ 300 commands): 100 leave room for a slow start.
+            assert harness.spin_until(lambda: len(arrivals) >= 100, timeout=120), (
                 f"{len(arrivals)} commands arrived"
             )
             times = np.array([t for t, _ in arrivals[20:]])  # after start-up
