@@ -93,6 +93,12 @@ class FitConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"{name} must be an integer >= 1, or 0 for auto, got {value!r}")
+        if self.model == "cartesian_dmp" and self.n_weights == AUTO:
+            raise ValueError(
+                "n_weights: automatic (0) is for model dmp; give cartesian_dmp a number"
+            )
+        if self.model == "gmr" and self.n_components == AUTO:
+            raise ValueError("n_components: automatic (0) is for model seds; give gmr a number")
         if not self.phase_stop_gain >= 0:
             raise ValueError(f"phase_stop_gain must be >= 0, got {self.phase_stop_gain}")
         if self.objective not in OBJECTIVES:
@@ -174,8 +180,8 @@ def _fit_cartesian_dmp(
 ) -> tuple[MotionModel, dict[str, Any]]:
     from lfd_ros.models.cartesian_dmp import CartesianDMP
 
-    n_weights = config.n_weights or 50
-    return CartesianDMP(n_weights=n_weights).fit(demos), {}
+    model = CartesianDMP(n_weights=config.n_weights, alpha_phase_stop=config.phase_stop_gain)
+    return model.fit(demos), {}
 
 
 def _fit_seds(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
@@ -201,7 +207,7 @@ def _fit_seds(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, 
 def _fit_gmr(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
     from lfd_ros.models.gmr import GMRDynamics
 
-    model = GMRDynamics(n_components=config.n_components or 5, random_state=config.random_state)
+    model = GMRDynamics(n_components=config.n_components, random_state=config.random_state)
     return model.fit(demos), {}
 
 
