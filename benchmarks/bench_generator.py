@@ -7,8 +7,12 @@ For each rate (100, 500, 1000 Hz), with a ``sim_robot`` process publishing the s
 
 - a plain absolute-deadline loop (``time.sleep`` to ``t0 + k·T``): the floor a Python
   process can reach on this machine at this moment;
-- the generator node (rclpy timer, SingleThreadedExecutor) driving a 7-joint DMP from that
-  state (velocity commands go back to the simulator).
+- the generator node driving a 7-joint DMP from that state (velocity commands go back to
+  the simulator), its tick called as the ``generator`` executable calls it: by a
+  :class:`~lfd_ros.nodes.deadline.DeadlineLoop` (absolute deadlines, the executor served
+  between ticks);
+- the same node with its tick on an rclpy timer in a SingleThreadedExecutor (as when it
+  is spun in one executor with other nodes, e.g. by the test harness or ``lfd demo``).
 
 Reported: achieved rate, period error |Δt − T| p50/p99/max, tick compute time (state →
 command vector → publish) p50/p99, and state-to-command latency (state arrival → command
@@ -29,6 +33,7 @@ import tempfile
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -36,12 +41,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from rclpy.logging import LoggingSeverity  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from lfd_ros import bags, synthetic  # noqa: E402
 from lfd_ros import conversions as conv  # noqa: E402
 from lfd_ros.models.serialization import model_from_json, model_to_json  # noqa: E402
+from lfd_ros.nodes.deadline import DeadlineLoop  # noqa: E402
 from lfd_ros.nodes.generator import GeneratorNode  # noqa: E402
 from lfd_ros.nodes.harness import RosHarness  # noqa: E402
 from lfd_ros.pipeline import FitConfig, fit  # noqa: E402
@@ -71,8 +78,9 @@ def plain_loop(rate: float, seconds: float) -> np.ndarray:
 def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
                   domain: int) -> list[dict]:
     """With the simulator publishing and this process's DDS receiving, ``repeats`` times:
-    the plain loop, then the generator, for ``seconds`` each (the same background load for
-    both, alternating so that slow drifts of the machine hit both)."""
+    the plain loop, the generator on its deadline loop, then on an rclpy timer, for
+    ``seconds`` each (the same background load for all, alternating so that slow drifts of
+    the machine hit all three)."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
     sim = subprocess.Popen(
         [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
@@ -82,10 +90,13 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
         with RosHarness(domain_id=domain) as ros:
             generator = ros.add(GeneratorNode, parameter_overrides=[
                 Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
+            generator.get_logger().set_level(LoggingSeverity.WARN)  # no "motion done" lines
             generator._accept_model(model_from_json(model_json), "benchmark")
-            assert ros.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
-            for _ in range(repeats):
-                plain = plain_loop(rate, seconds)  # the executor is not spun meanwhile
+            tick = generator.detach_control_timer()
+            loop = DeadlineLoop(ros.executor, generator.period, tick)
+            assert loop.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
+
+            def measure(spin: Callable[[], None]) -> dict[str, np.ndarray]:
                 generator._last_tick = None
                 statistics = generator._statistics
                 for name in ("starts", "durations", "totals", "latencies"):  # room for the run
@@ -94,14 +105,27 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
                 while time.monotonic() < deadline:
                     if generator.mode != "running":  # keep it moving: restart the motion
                         generator._begin()
-                    ros.executor.spin_once(timeout_sec=0.01)
-                result = {name: np.array(getattr(statistics, name))
-                          for name in ("starts", "durations", "totals", "latencies")}
-                runs.append({"plain": plain, **result})
+                    spin()
+                return {name: np.array(getattr(statistics, name))
+                        for name in ("starts", "durations", "totals", "latencies")}
+
+            for _ in range(repeats):
+                plain = plain_loop(rate, seconds)  # the executor is not spun meanwhile
+                on_deadlines = measure(loop.spin_once)
+                loop._deadline = None  # a fresh grid after the pause
+                timer = generator.create_timer(generator.period, tick)
+                on_timer = measure(lambda: ros.executor.spin_once(timeout_sec=0.01))
+                generator.destroy_timer(timer)
+                runs.append({"plain": plain, "deadline": on_deadlines, "timer": on_timer})
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=30)
     return runs
+
+
+def pooled_p99(runs: list[np.ndarray], period: float) -> float:
+    """p99 of the period errors of several runs' tick times taken together, s."""
+    return float(np.percentile(np.concatenate([period_errors(r, period) for r in runs]), 99))
 
 
 def median(values: list[float]) -> float:
@@ -126,7 +150,8 @@ def tick_compute(model_json: str, state: list[float], names: list[str], source: 
             overrides += [Parameter("state_source", value="pose"),
                           Parameter("outputs", value=["twist"])]
         generator = ros.add(GeneratorNode, parameter_overrides=overrides)
-        generator._timer.cancel()
+        generator.detach_control_timer()
+        generator.get_logger().set_level(LoggingSeverity.WARN)
         generator._accept_model(model_from_json(model_json), "benchmark")
         if source == "pose":
             from geometry_msgs.msg import PoseStamped
@@ -175,10 +200,11 @@ def main() -> None:
 
     dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
                                            joints=tuple(ARM), model="dmp")).model)
-    print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, then "
-          f"{args.seconds:.0f} s generator) per rate, {os.cpu_count()} cores; each row is the "
-          "median over the repeats\n")
-    print(f"{'loop':<26} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
+    print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, "
+          f"{args.seconds:.0f} s generator on its deadline loop, {args.seconds:.0f} s on an "
+          f"rclpy timer) per rate, {os.cpu_count()} cores; each row is the median over the "
+          "repeats\n")
+    print(f"{'loop':<30} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
           "   (period error in µs)")
     summary = []
     with unique_domain_id() as domain:
@@ -187,23 +213,32 @@ def main() -> None:
             runs = run_generator(rate, args.seconds, args.repeats, dmp_json, domain)
 
             plain = np.array([timing(run["plain"], period) for run in runs])
-            node = np.array([timing(run["starts"], period) for run in runs])
-            compute = [np.percentile(run["durations"], [50, 99]) * 1e6 for run in runs]
-            total = [np.percentile(run["totals"], [50, 99]) * 1e6 for run in runs]
-            latency = [np.percentile(run["latencies"], [50, 99]) * 1e6 for run in runs]
-            fmt = "{:<26} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.1f}"
+            pooled_plain = pooled_p99([run["plain"] for run in runs], period)
+            fmt = "{:<30} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.1f}"
             print(fmt.format(f"plain loop {rate:.0f} Hz", *np.median(plain, axis=0)))
-            print(fmt.format(f"generator {rate:.0f} Hz", *np.median(node, axis=0))
-                  + f"  compute p50/p99 {median([c[0] for c in compute]):.0f}/"
-                  f"{median([c[1] for c in compute]):.0f} µs, with publish "
-                  f"{median([t[0] for t in total]):.0f}/{median([t[1] for t in total]):.0f}"
-                  f" µs, state→command {median([q[0] for q in latency]):.0f}/"
-                  f"{median([q[1] for q in latency]):.0f} µs")
-            ratios = node[:, 2] / plain[:, 2]
-            summary.append((rate, float(np.median(ratios)), ratios))
-    print("\nperiod-error p99 ratio generator / plain loop (median of the repeats; each): "
-          + "; ".join(f"{rate:.0f} Hz {ratio:.2f} ({', '.join(f'{r:.2f}' for r in each)})"
-                      for rate, ratio, each in summary))
+            for variant, label in (("deadline", "generator (deadline loop)"),
+                                   ("timer", "generator (rclpy timer)")):
+                node = np.array([timing(run[variant]["starts"], period) for run in runs])
+                parts = [run[variant] for run in runs]
+                compute = [np.percentile(p["durations"], [50, 99]) * 1e6 for p in parts]
+                total = [np.percentile(p["totals"], [50, 99]) * 1e6 for p in parts]
+                latency = [np.percentile(p["latencies"], [50, 99]) * 1e6 for p in parts]
+                print(fmt.format(f"{label} {rate:.0f} Hz", *np.median(node, axis=0))
+                      + f"  compute p50/p99 {median([c[0] for c in compute]):.0f}/"
+                      f"{median([c[1] for c in compute]):.0f} µs, with publish "
+                      f"{median([t[0] for t in total]):.0f}/"
+                      f"{median([t[1] for t in total]):.0f} µs, state→command "
+                      f"{median([q[0] for q in latency]):.0f}/"
+                      f"{median([q[1] for q in latency]):.0f} µs")
+                ratios = node[:, 2] / plain[:, 2]
+                pooled = pooled_p99([p["starts"] for p in parts], period) / pooled_plain
+                summary.append((f"{variant} {rate:.0f} Hz", float(np.median(ratios)),
+                                pooled, ratios))
+    print("\nperiod-error p99 ratio generator / plain loop: median of the per-repeat ratios "
+          "(each repeat's ratio) | ratio of the p99 over all repeats' periods pooled")
+    for label, ratio, pooled, each in summary:
+        print(f"  {label:<16} {ratio:5.2f} ({', '.join(f'{r:.2f}' for r in each)}) | "
+              f"pooled {pooled:5.2f}")
 
     print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
           " | whole tick with publishing, µs")

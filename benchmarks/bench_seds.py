@@ -213,16 +213,20 @@ SELECT_CANDIDATES = {"bic": tuple(range(3, 9)), "gmm_bic": AUTO_CANDIDATES}
 
 
 def fit_shape(demos: DemonstrationSet, objective: str, k: int,
-              select: str | None, n_init: int = 1) -> tuple[SEDS, float]:
+              select: str | None, n_init: int = 1,
+              direction_weight: float | None = None) -> tuple[SEDS, float]:
     """SEDS at K = k, or K chosen by ``select_n_components(criterion=select)`` over
     :data:`SELECT_CANDIDATES` (the time includes the selection); ``n_init`` EM
-    initialisations per SEDS fit, the lowest final objective kept."""
+    initialisations per SEDS fit, the lowest final objective kept; ``direction_weight``
+    of the mse objective (None: the model's default; ignored for likelihood)."""
+    params = {"objective": objective, "random_state": 0, "n_init": n_init}
+    if objective == "mse":
+        params["direction_weight"] = direction_weight
     if not select:
-        return fit_timed(SEDS(k, objective=objective, random_state=0, n_init=n_init), demos)
+        return fit_timed(SEDS(k, **params), demos)
     start = time.perf_counter()
     model, _ = select_n_components(demos, candidates=SELECT_CANDIDATES[select],
-                                   criterion=select, objective=objective, random_state=0,
-                                   n_init=n_init)
+                                   criterion=select, **params)
     return model, time.perf_counter() - start
 
 
@@ -239,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-init", type=int, default=1,
                         help="SEDS: EM initialisations per fit (seeds derived from 0), "
                              "the lowest final objective kept; K selection unchanged")
+    parser.add_argument("--direction-weight", type=float, default=None,
+                        help="SEDS mse: weight λ of the direction term (default: the "
+                             "model's, 1.0; 0 is the paper's eq. 7 exactly)")
     parser.add_argument("--sub-sample", type=int, default=7,
                         help="metrics on every n-th sample of each demonstration")
     parser.add_argument("--png", type=Path, default=None)
@@ -255,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
         fitted = {}
         for objective in objectives:
             fitted[f"SEDS {objective}"] = fit_shape(demos, objective, k, args.select_k,
-                                                    args.n_init)
+                                                    args.n_init, args.direction_weight)
         k_gmr = fitted[f"SEDS {objectives[0]}"][0].n_components_ if args.select_k else k
         fitted["GMR (unconstrained)"] = fit_timed(GMRDynamics(k_gmr, random_state=0), demos)
         for label, (model, seconds) in fitted.items():
@@ -274,6 +281,8 @@ def main(argv: list[str] | None = None) -> int:
         k_text = f"K = {k}"
     if args.n_init > 1:
         k_text += f", SEDS best of {args.n_init} initialisations"
+    if args.direction_weight is not None:
+        k_text += f", mse direction weight {args.direction_weight:g}"
     print(f"\nLASA, {len(shapes)} single-pattern shapes, {k_text}, 7 demonstrations each, "
           f"metrics on every {args.sub_sample}th training sample\n")
     print("| model | mean K | RMSE (mm/s) | ‖e‖ RMS (mm/s) | e-dot | DTW median [IQR] (mm) | "

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import approx_fprime
+from scipy.special import logsumexp
 
 from lfd_ros.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.models import SEDS, GMRDynamics, MotionModel, select_n_components
@@ -114,18 +115,60 @@ def test_both_objectives_decrease_from_the_initial_guess(objective: str) -> None
     assert model.n_iter_ > 0
 
 
-@pytest.mark.parametrize("objective", ["mse", "likelihood"])
+@pytest.mark.parametrize(("objective", "direction_weight"),
+                         [("mse", 0.0), ("mse", 1.5), ("likelihood", 0.0)])
 @pytest.mark.parametrize("d", [2, 3])
-def test_analytic_gradient_matches_finite_differences(objective: str, d: int) -> None:
+def test_analytic_gradient_matches_finite_differences(objective: str, direction_weight: float,
+                                                      d: int) -> None:
     rng = np.random.default_rng(d)
     x = rng.standard_normal((60, d))
     v = -x + 0.2 * rng.standard_normal((60, d))
-    problem = _Problem(x, v, 3, objective, 1e-3, 1e-6)
+    v[-1] = 0.0  # the appended zero-velocity sample has no direction
+    problem = _Problem(x, v, 3, objective, 1e-3, 1e-6, direction_weight)
     theta = problem.initial(GaussianMixture(3, random_state=0).fit(np.hstack([x, v])))
     theta = theta + 0.1 * rng.standard_normal(theta.shape)
     numeric = approx_fprime(theta, lambda t: problem.value_and_grad(t)[0], 1e-7)
     analytic = problem.value_and_grad(theta)[1]
     assert np.allclose(analytic, numeric, rtol=1e-4, atol=1e-5)
+
+
+def test_direction_weight_adds_the_mean_cosine_error_to_the_mse_objective() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.standard_normal((80, 2))
+    v = -x + 0.3 * rng.standard_normal((80, 2))
+    v[-1] = 0.0
+    plain = _Problem(x, v, 2, "mse", 1e-3, 1e-6)
+    weighted = _Problem(x, v, 2, "mse", 1e-3, 1e-6, direction_weight=2.0)
+    theta = plain.initial(GaussianMixture(2, random_state=0).fit(np.hstack([x, v])))
+    a, _ = plain.layout.a_matrices(theta, plain.eps)
+    log_gate = plain.gates(theta)[0]
+    h = np.exp(log_gate - logsumexp(log_gate, axis=0))  # h_k(x_n), (K, N)
+    f = np.einsum("kn,knd->nd", h, x[None] @ np.swapaxes(a, 1, 2))
+    cosine = np.sum(f[:-1] * v[:-1], 1) / (np.linalg.norm(f[:-1], axis=1)
+                                             * np.linalg.norm(v[:-1], axis=1))
+    expected = np.sum(1.0 - cosine) / 80
+    difference = weighted.value_and_grad(theta)[0] - plain.value_and_grad(theta)[0]
+    assert difference == pytest.approx(2.0 * expected, rel=1e-4)
+
+
+def test_direction_term_lowers_the_direction_error_of_the_fit() -> None:
+    demos = curved_demos(n_demos=3)
+    x = np.vstack([d.positions for d in demos])
+    v = np.vstack([d.velocities for d in demos])
+    moving = np.linalg.norm(v, axis=1) > 1e-9
+
+    def direction_error(model: SEDS) -> float:
+        f = model.velocity_field(x)[moving]
+        cos = np.sum(f * v[moving], 1) / (np.linalg.norm(f, axis=1)
+                                          * np.linalg.norm(v[moving], axis=1))
+        return float(np.mean(1.0 - cos))
+
+    plain = SEDS(3, random_state=0, direction_weight=0.0, **FAST).fit(demos)
+    weighted = SEDS(3, random_state=0, direction_weight=5.0, **FAST).fit(demos)
+    assert weighted.direction_weight_ == 5.0 and plain.direction_weight_ == 0.0
+    assert SEDS(3, **FAST).fit(demos).direction_weight_ == 1.0  # the mse default
+    assert direction_error(weighted) < direction_error(plain)
+    assert weighted.certified
 
 
 def test_velocities_are_estimated_when_missing() -> None:
@@ -351,6 +394,9 @@ def test_nan_and_single_sample_demonstrations_are_value_errors() -> None:
     [
         ({"objective": "mae"}, "objective"),
         ({"stability_margin": 0.0}, "stability_margin"),
+        ({"direction_weight": -1.0}, "direction_weight"),
+        ({"direction_weight": float("nan")}, "direction_weight"),
+        ({"objective": "likelihood", "direction_weight": 0.5}, "direction_weight"),
         ({"max_iter": -1}, "max_iter"),
         ({"n_init": 0}, "n_init"),
         ({"n_init": 1.5}, "n_init"),

@@ -35,7 +35,13 @@ unconstrained apart from simple bounds, solved by L-BFGS-B with analytic gradien
 
 **Objectives** (``objective``), over the N fitting samples ``(x_n, ẋ_n)``:
 
-* ``"mse"`` (paper eq. 7): ``J = (1/N) Σ_n ‖f(x_n) − ẋ_n‖²``; parameters α, μ_x, L, B, S;
+* ``"mse"`` (paper eq. 7): ``J = (1/N) Σ_n ‖f(x_n) − ẋ_n‖²``; parameters α, μ_x, L, B, S.
+  With ``direction_weight`` λ > 0 (the default is 1) a direction term is added,
+  ``J + λ (1/N) Σ_n (1 − cos∠(f(x_n), ẋ_n))`` over the samples with ``ẋ_n ≠ 0``: the
+  squared error is dominated by the fast samples, while the slow ones near the start and
+  the target set the direction of the field there (and the e-dot metric of the LASA
+  literature weighs every sample equally). This is an addition to the paper's objective;
+  λ = 0 is eq. (7) exactly;
 * ``"likelihood"``: ``J = −(1/N) Σ_n log Σ_k π_k N(x_n; μ_x^k, Σ_x^k) N(ẋ_n; A_k x_n, C_k)``,
   i.e. the joint GMM's negative log-likelihood (the joint density factorises into the
   marginal of x and the conditional of ẋ); parameters α, μ_x, L, B, S, M.
@@ -88,6 +94,7 @@ Objective = Literal["mse", "likelihood"]
 
 __all__ = [
     "AUTO_CANDIDATES",
+    "DEFAULT_DIRECTION_WEIGHT",
     "DEFAULT_MARGIN",
     "SEDS",
     "Criterion",
@@ -102,12 +109,17 @@ __all__ = [
 #: ``docs/seds.md``.
 DEFAULT_MARGIN: dict[str, float] = {"mse": 0.005, "likelihood": 0.01}
 
+#: Default ``direction_weight`` λ per objective: the weight of the direction term added to
+#: the mse objective, measured on LASA (``docs/seds.md``); the likelihood objective has none.
+DEFAULT_DIRECTION_WEIGHT: dict[str, float] = {"mse": 1.0, "likelihood": 0.0}
+
 #: Candidate K of the automatic choice (``select_n_components(criterion="gmm_bic")``).
 AUTO_CANDIDATES: tuple[int, ...] = tuple(range(3, 13))
 
 _LOG_DIAG_BOUNDS = (math.log(1e-4), math.log(1e3))
 _LOGIT_BOUNDS = (-30.0, 30.0)
 _LOG_2PI = float(np.log(2.0 * np.pi))
+_DIRECTION_ETA = 1e-3
 
 
 def stability_certificate(a: FloatArray) -> FloatArray:
@@ -203,12 +215,17 @@ class _Problem:
     """SEDS objective and analytic gradient on scaled samples X, V of shape (N, D)."""
 
     def __init__(self, x: FloatArray, v: FloatArray, k: int, objective: str,
-                 eps: float, delta: float) -> None:
+                 eps: float, delta: float, direction_weight: float = 0.0) -> None:
         self.X, self.V = x, v
         self.n, self.d = x.shape
         self.layout = _Layout(k, self.d, objective == "likelihood")
         self.objective, self.eps, self.delta = objective, eps, delta
         self.eye = np.eye(self.d)
+        self.direction_weight = float(direction_weight)
+        speed = np.linalg.norm(v, axis=1)
+        moving = speed > 0.0
+        # ẋ_n / ‖ẋ_n‖ (zero for the appended zero-velocity sample, which has no direction)
+        self.V_unit = np.where(moving[:, None], v / np.where(moving, speed, 1.0)[:, None], 0.0)
 
     def gates(self, theta: FloatArray) -> tuple[Any, ...]:
         """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_nk``, shape (K, N), and intermediates.
@@ -239,10 +256,14 @@ class _Problem:
             f = (h[:, :, None] * y).sum(axis=0)
             e = f - self.V
             value = float(_dot_last(e, e).sum() / self.n)
-            scale = 2.0 / self.n
-            # dJ/dA_k = (2/N) Σ_n h_nk e_n x_nᵀ ; dJ/dlog_gate_nk = (2/N) h_nk e_n·(y_nk − f_n)
-            grad_a = scale * (np.swapaxes(h[:, :, None] * e[None], 1, 2) @ self.X)
-            g = scale * h * (_dot_last(y, e[None]) - _dot_last(f, e)[None, :])
+            df = (2.0 / self.n) * e  # dJ/df_n
+            if self.direction_weight > 0.0:
+                term, d_term = _direction_term(f, self.V_unit)
+                value += self.direction_weight * term
+                df += self.direction_weight * d_term
+            # dJ/dA_k = Σ_n h_nk (dJ/df_n) x_nᵀ ; dJ/dlog_gate_nk = h_nk dJ/df_n·(y_nk − f_n)
+            grad_a = np.swapaxes(h[:, :, None] * df[None], 1, 2) @ self.X
+            g = h * (_dot_last(y, df[None]) - _dot_last(f, df)[None, :])
             grad[lay.slices["alpha"]] = g.sum(axis=1)
         else:
             mc = lay.triangular(lay.part(theta, "lc"))
@@ -306,6 +327,24 @@ class _Problem:
             cond = _residual_covariances(self.X, self.V, a, resp, self.delta)
             theta[lay.slices["lc"]] = _bounded_log_diag(lay, np.linalg.cholesky(cond))
         return theta
+
+
+def _direction_term(f: FloatArray, v_unit: FloatArray) -> tuple[float, FloatArray]:
+    """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` and its gradient with respect to ``f``, (N, D).
+
+    ``cos = f·u / ‖f‖_η`` with ``u = ẋ/‖ẋ‖`` and the smoothed norm
+    ``‖f‖_η = sqrt(‖f‖² + η²)``, η = 1e-3 (scaled units), so the term stays differentiable
+    where ``f = 0``; ``d cos/d f = (u − cos f/‖f‖_η) / ‖f‖_η``. Samples with ``u = 0``
+    contribute nothing.
+    """
+    n = f.shape[0]
+    norm = np.sqrt(_dot_last(f, f) + _DIRECTION_ETA**2)
+    cosine = _dot_last(f, v_unit) / norm
+    has_direction = _dot_last(v_unit, v_unit) > 0.0
+    value = float(np.sum((1.0 - cosine)[has_direction]) / n)
+    grad = -(v_unit - (cosine / norm)[:, None] * f) / (n * norm[:, None])
+    grad[~has_direction] = 0.0
+    return value, grad
 
 
 def _dot_last(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -394,6 +433,13 @@ class SEDS(DynamicalSystemModel):
         per-objective default :data:`DEFAULT_MARGIN`, 0.005 for ``"mse"`` and 0.01 for
         ``"likelihood"`` (smaller margins made likelihood reproductions on LASA BendedLine
         too slow to reach the target). The value used is ``stability_margin_``.
+    direction_weight : float or None
+        λ >= 0, the weight of the direction term ``(1/N) Σ_n (1 − cos∠(f(x_n), ẋ_n))``
+        added to the ``"mse"`` objective (module docstring). ``0`` is the paper's eq. (7)
+        exactly; ``None`` (default): :data:`DEFAULT_DIRECTION_WEIGHT`, 1.0 for ``"mse"``
+        (on LASA it lowers e-dot by 7 % and RMSE by 1 %, ``docs/seds.md``) and 0 for
+        ``"likelihood"``, which takes no other value. The value used is
+        ``direction_weight_``.
     em_max_iter : int
         EM iterations of the initial guess.
     shift_to_target, trim_speed, max_samples
@@ -420,6 +466,8 @@ class SEDS(DynamicalSystemModel):
         Final objective from every initialisation (the first is ``random_state``'s).
     stability_margin_ : float
         ε used (``stability_margin`` or the objective's default).
+    direction_weight_ : float
+        λ used (``direction_weight`` or the objective's default).
     n_iter_ : int
         L-BFGS-B iterations. ``n_components_``, ``goal_tolerance_``, ``dt_`` as well.
     """
@@ -439,6 +487,7 @@ class SEDS(DynamicalSystemModel):
         max_iter: int = 1000,
         reg_covar: float = 1e-6,
         stability_margin: float | None = None,
+        direction_weight: float | None = None,
         em_max_iter: int = 100,
         shift_to_target: bool = True,
         trim_speed: float | None = None,
@@ -455,6 +504,7 @@ class SEDS(DynamicalSystemModel):
         self.max_iter = max_iter
         self.reg_covar = reg_covar
         self.stability_margin = stability_margin
+        self.direction_weight = direction_weight
         self.em_max_iter = em_max_iter
         self.shift_to_target = shift_to_target
         self.trim_speed = trim_speed
@@ -468,14 +518,17 @@ class SEDS(DynamicalSystemModel):
     def _check_hyperparameters(self) -> None:
         if self.objective not in ("mse", "likelihood"):
             raise ValueError(f"objective must be 'mse' or 'likelihood', got {self.objective!r}")
-        for name in ("tol", "reg_covar", "stability_margin"):
+        for name in ("tol", "reg_covar", "stability_margin", "direction_weight"):
             value = getattr(self, name)
-            if name == "stability_margin" and value is None:
+            if name in ("stability_margin", "direction_weight") and value is None:
                 continue
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.stability_margin is not None and self.stability_margin <= 0:
             raise ValueError("stability_margin must be > 0 (A_k + A_kᵀ ≺ 0 strictly)")
+        if self.objective == "likelihood" and self.direction_weight:
+            raise ValueError("direction_weight applies to the 'mse' objective only (the "
+                             "likelihood objective is a density fit); use None or 0")
         for name in ("max_iter", "em_max_iter"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
@@ -525,6 +578,12 @@ class SEDS(DynamicalSystemModel):
             return DEFAULT_MARGIN[self.objective]
         return float(self.stability_margin)
 
+    def _direction_weight(self) -> float:
+        """λ actually used: ``direction_weight``, or the objective's default."""
+        if self.direction_weight is None:
+            return DEFAULT_DIRECTION_WEIGHT[self.objective]
+        return float(self.direction_weight)
+
     def _fit_data(self, data: DSData, gmm: GaussianMixture | None = None) -> None:
         """Fit from ``n_init`` EM initialisations and keep the lowest final objective.
 
@@ -537,6 +596,7 @@ class SEDS(DynamicalSystemModel):
         delta = max(float(self.reg_covar), 1e-12)
         joint = np.hstack([xs, vs])
         self.stability_margin_ = self._margin()
+        self.direction_weight_ = self._direction_weight()
         best: tuple[float, float, FloatArray, Any, _Problem] | None = None
         objectives = []
         for i, seed in enumerate(init_seeds(self.random_state, int(self.n_init))):
@@ -544,7 +604,7 @@ class SEDS(DynamicalSystemModel):
             if mixture is None:
                 mixture = self._initial_mixture(joint, k, seed)
             problem = _Problem(xs, vs, mixture.n_components_, self.objective,
-                               self.stability_margin_, delta)
+                               self.stability_margin_, delta, self.direction_weight_)
             theta0 = problem.initial(mixture)
             initial = problem.value_and_grad(theta0)[0]
             result = minimize(
@@ -672,6 +732,7 @@ class SEDS(DynamicalSystemModel):
         p, m, c = _mixture_fields(data)
         model._set_mixture(p, m, c)
         model.stability_margin_ = model._margin()
+        model.direction_weight_ = model._direction_weight()
         return model
 
 

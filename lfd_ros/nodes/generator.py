@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -210,7 +211,7 @@ class GeneratorNode(Node):
         self._outputs = tuple(values["outputs"])
         self._controller_joints = tuple(values["controller_joints"])
         self._create_io(values)
-        self._timer = self.create_timer(self.period, self._tick)
+        self._timer: Any = self.create_timer(self.period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         if values["model_file"]:
             model = load_model(values["model_file"])  # a bad file stops the node at start
@@ -437,6 +438,15 @@ class GeneratorNode(Node):
         self.mode = "stopped"
         self._publish_zero()
 
+    def detach_control_timer(self) -> Callable[[], None]:
+        """Remove the node's control timer and return the tick callback, for a
+        :class:`~lfd_ros.nodes.deadline.DeadlineLoop` to call every ``self.period`` s (what
+        the ``generator`` executable does: its ticks then keep to absolute deadlines)."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        return self._tick
+
     def on_shutdown(self) -> None:
         """Command zero before the node goes away (called by the executable)."""
         self._publish_zero()
@@ -628,4 +638,4 @@ def main(args: list[str] | None = None) -> None:
     """Executable ``generator``."""
     from lfd_ros.nodes.runner import run
 
-    run(GeneratorNode, args)
+    run(GeneratorNode, args, deadline_tick=True)

@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from lfd_ros.errors import LfdError
+from lfd_ros.nodes.deadline import DeadlineLoop
 
 
 class _StopRequestedError(Exception):
@@ -27,9 +28,14 @@ def _raise_stop(signum: int, frame: FrameType | None) -> None:
     raise _StopRequestedError(signum)
 
 
-def run(factory: Callable[[], Node], args: list[str] | None = None) -> None:
+def run(factory: Callable[[], Node], args: list[str] | None = None,
+        deadline_tick: bool = False) -> None:
     """Create the node with ROS arguments ``args`` (default ``sys.argv``), spin it until
-    Ctrl-C / SIGTERM, call its ``on_shutdown()`` if it has one, and exit."""
+    Ctrl-C / SIGTERM, call its ``on_shutdown()`` if it has one, and exit.
+
+    ``deadline_tick``: the node's control tick is called by a
+    :class:`~lfd_ros.nodes.deadline.DeadlineLoop` at its ``period`` instead of by its rclpy
+    timer (the node provides ``period`` and ``detach_control_timer()``)."""
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _raise_stop)
@@ -40,6 +46,11 @@ def run(factory: Callable[[], Node], args: list[str] | None = None) -> None:
         node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        if deadline_tick:
+            loop = DeadlineLoop(executor, node.period,  # type: ignore[attr-defined]
+                                node.detach_control_timer())  # type: ignore[attr-defined]
+            while rclpy.ok():
+                loop.spin_once()
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except _StopRequestedError:

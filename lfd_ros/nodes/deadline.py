@@ -1,0 +1,106 @@
+"""Absolute-deadline control loop: a tick at ``t0 + k·T``, an executor served in between.
+
+An rclpy timer wakes the executor at its deadline, and the executor then spends on the
+order of 100 µs of Python (wait-set rebuild, dispatch) before the callback starts; on a
+busy 2-core machine that variable delay doubles the p99 period error of the tick compared
+with a plain ``time.sleep`` loop (``benchmarks/bench_generator.py``). :class:`DeadlineLoop`
+keeps the executor for everything else (services, subscriptions, slow timers) but serves
+it only until ``guard`` seconds before the next deadline, then sleeps to the deadline and
+calls the tick itself::
+
+    ... spin_once(timeout = d_k − guard − now) ... | sleep(d_k − now) | tick() | ...
+    d_{k+1} = d_k + T   (deadlines already past are skipped, as rcl timers do)
+
+A callback that runs across a deadline delays that tick (never a burst of ticks after it).
+The generator executable runs its tick this way
+(:func:`lfd_ros.nodes.runner.run` with ``deadline_tick=True``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+from rclpy.executors import Executor
+
+__all__ = ["DeadlineLoop", "next_deadline"]
+
+#: Largest guard interval, s: the executor is not waited on within it before a deadline.
+MAX_GUARD = 4e-4
+
+
+def next_deadline(deadline: float, now: float, period: float) -> float:
+    """The deadline after ``deadline`` on the grid ``deadline + k·period`` (k ≥ 1) that is
+    not already past at ``now`` (s): missed ticks are skipped, not made up in a burst."""
+    following = deadline + period
+    if following >= now:
+        return following
+    # The relative tolerance keeps "now exactly on a grid point" on it despite rounding.
+    return deadline + math.ceil((now - deadline) / period - 1e-9) * period
+
+
+class DeadlineLoop:
+    """Call ``tick`` every ``period`` seconds at absolute deadlines, serving ``executor``
+    between ticks.
+
+    Parameters
+    ----------
+    executor : rclpy.executors.Executor
+        The executor of the nodes (including the one that owns ``tick``).
+    period : float
+        Tick period T, s (> 0).
+    tick : callable
+        The control callback (e.g. :meth:`GeneratorNode.detach_control_timer`'s result).
+    guard : float, optional
+        Time before each deadline in which the executor is not waited on, s; default
+        ``min(0.4 ms, 0.4 T)``.
+
+    Attributes
+    ----------
+    ticks : int
+        Ticks called so far.
+    skipped : int
+        Deadlines skipped because a tick or another callback ran past them.
+    """
+
+    def __init__(self, executor: Executor, period: float, tick: Callable[[], None],
+                 guard: float | None = None) -> None:
+        if not (period > 0 and math.isfinite(period)):
+            raise ValueError(f"period must be a finite number > 0 s, got {period!r}")
+        self.executor = executor
+        self.period = float(period)
+        self.tick = tick
+        self.guard = min(MAX_GUARD, 0.4 * self.period) if guard is None else float(guard)
+        self.ticks = 0
+        self.skipped = 0
+        self._deadline: float | None = None
+
+    def spin_once(self) -> None:
+        """Serve the executor until the next deadline, sleep to it, and tick once."""
+        now = time.perf_counter()
+        if self._deadline is None:
+            self._deadline = now + self.period
+        deadline = self._deadline
+        while True:
+            remaining = deadline - time.perf_counter()
+            if remaining <= self.guard:
+                break
+            self.executor.spin_once(timeout_sec=remaining - self.guard)
+        remaining = deadline - time.perf_counter()
+        if remaining > 0:
+            time.sleep(remaining)
+        self.tick()
+        self.ticks += 1
+        following = next_deadline(deadline, time.perf_counter(), self.period)
+        self.skipped += round((following - deadline) / self.period) - 1
+        self._deadline = following
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float = math.inf) -> bool:
+        """Tick until ``condition()`` holds (True) or ``timeout`` seconds pass (False)."""
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                return False
+            self.spin_once()
+        return True

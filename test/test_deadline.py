@@ -1,0 +1,60 @@
+"""Tests of lfd_ros.nodes.deadline, the absolute-deadline loop of the generator executable."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, String
+from test_nodes import ARM_GOAL, VELOCITY_TOPIC, Recorder, arm_model_json, arm_setup
+
+from lfd_ros.nodes.deadline import DeadlineLoop, next_deadline
+from lfd_ros.nodes.harness import RosHarness
+from lfd_ros.nodes.qos import MODEL_QOS
+
+
+def test_next_deadline_keeps_the_grid_and_skips_missed_ticks() -> None:
+    assert next_deadline(1.0, 1.004, 0.01) == pytest.approx(1.01)  # on time
+    assert next_deadline(1.0, 1.01, 0.01) == pytest.approx(1.01)  # exactly at it
+    assert next_deadline(1.0, 1.035, 0.01) == pytest.approx(1.04)  # 1.01..1.03 missed
+    assert next_deadline(1.0, 1.04, 0.01) == pytest.approx(1.04)
+
+
+def test_period_must_be_positive(ros: RosHarness) -> None:
+    for period in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="period"):
+            DeadlineLoop(ros.executor, period, lambda: None)
+
+
+def test_an_overrunning_tick_skips_deadlines_instead_of_bursting(ros: RosHarness) -> None:
+    stamps: list[float] = []
+
+    def tick() -> None:
+        stamps.append(time.perf_counter())
+        if len(stamps) == 5:
+            time.sleep(0.045)  # 4.5 periods
+
+    loop = DeadlineLoop(ros.executor, 0.01, tick)
+    assert loop.spin_until(lambda: len(stamps) >= 12, timeout=60)
+    assert loop.ticks == 12 and loop.skipped >= 4
+    gaps = np.diff(stamps)
+    assert gaps[4] > 0.045  # the tick after the overrun waits for a deadline on the grid
+
+
+def test_the_loop_drives_the_generator_and_serves_the_other_callbacks(ros: RosHarness) -> None:
+    commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
+    sim, generator = arm_setup(ros, Parameter("max_velocity", value=[1.5]))
+    loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
+    publisher = ros.node("model_source").create_publisher(String, "/learner/model", MODEL_QOS)
+    publisher.publish(String(data=arm_model_json()))
+    # The executor alone no longer ticks the generator: its model arrives, nothing is sent.
+    assert ros.spin_until(lambda: generator.model is not None, 30)
+    ros.spin_for(0.3)
+    assert not commands.messages and generator.mode == "idle"
+    # The loop ticks it; the simulator's timer and the command subscription are served by
+    # the executor between the ticks.
+    assert loop.spin_until(lambda: generator.mode == "done", 60)
+    assert np.abs(sim.state - ARM_GOAL).max() < 5e-3
+    assert loop.ticks > 50 and len(commands.messages) > 50
