@@ -171,6 +171,29 @@ def tick_compute(model_json: str, state: list[float], names: list[str], source: 
         return np.array(statistics.durations), np.array(statistics.totals)
 
 
+def fixed_workload(p50_s: float, n: int = 5000) -> np.ndarray:
+    """Times, s, of a fixed numpy workload (16 × 16 matrix products) sized to take about
+    ``p50_s``, called n times back to back: the machine's own tail for work of that size,
+    measured in the same run as the ticks (a peer for their p99)."""
+    a = np.random.default_rng(0).standard_normal((16, 16))
+
+    def work(repeats: int) -> None:
+        b = a
+        for _ in range(repeats):
+            b = a @ b
+            b *= 0.01
+
+    started = time.perf_counter()
+    work(2000)
+    repeats = max(1, round(p50_s / ((time.perf_counter() - started) / 2000)))
+    times = np.empty(n)
+    for i in range(n):
+        started = time.perf_counter()
+        work(repeats)
+        times[i] = time.perf_counter() - started
+    return times
+
+
 def bench_fit(repeats: int = 3) -> list[float]:
     with tempfile.TemporaryDirectory() as folder:
         bag_path = Path(folder) / "arm_10"
@@ -247,8 +270,11 @@ def main() -> None:
         runs = [tick_compute(*arguments) for _ in range(args.repeats)]  # type: ignore[arg-type]
         c = np.median([np.percentile(r[0], [50, 99]) for r in runs], axis=0) * 1e6
         t = np.median([np.percentile(r[1], [50, 99]) for r in runs], axis=0) * 1e6
+        peer = np.median([np.percentile(fixed_workload(c[0] * 1e-6), [50, 99])
+                          for _ in range(args.repeats)], axis=0) * 1e6
         print(f"  {name:<16} compute p50 {c[0]:6.1f} p99 {c[1]:6.1f} | with publish p50 "
-              f"{t[0]:6.1f} p99 {t[1]:6.1f}   (median of {args.repeats} runs)")
+              f"{t[0]:6.1f} p99 {t[1]:6.1f}   (median of {args.repeats} runs); a fixed "
+              f"numpy workload of that p50, same loop: p50 {peer[0]:.1f} p99 {peer[1]:.1f}")
 
     report("DMP, 7 joints", dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
     try:

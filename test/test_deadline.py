@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -15,11 +16,12 @@ from lfd_ros.nodes.harness import RosHarness
 from lfd_ros.nodes.qos import MODEL_QOS
 
 
-def test_next_deadline_keeps_the_grid_and_skips_missed_ticks() -> None:
-    assert next_deadline(1.0, 1.004, 0.01) == pytest.approx(1.01)  # on time
-    assert next_deadline(1.0, 1.01, 0.01) == pytest.approx(1.01)  # exactly at it
-    assert next_deadline(1.0, 1.035, 0.01) == pytest.approx(1.04)  # 1.01..1.03 missed
-    assert next_deadline(1.0, 1.04, 0.01) == pytest.approx(1.04)
+def test_next_deadline_keeps_the_grid_and_drops_ticks_only_beyond_the_lag() -> None:
+    assert next_deadline(1.0, 1.004, 0.01, 0.1) == pytest.approx(1.01)  # on time
+    assert next_deadline(1.0, 1.035, 0.01, 0.1) == pytest.approx(1.01)  # late: catch up
+    assert next_deadline(1.0, 1.035, 0.01, 0.03) == pytest.approx(1.01)  # 25 ms ≤ lag
+    assert next_deadline(1.0, 1.035, 0.01, 0.01) == pytest.approx(1.04)  # 1.01..1.03 dropped
+    assert next_deadline(1.0, 1.04, 0.01, 0.0) == pytest.approx(1.04)  # exactly on the grid
 
 
 def test_period_must_be_positive(ros: RosHarness) -> None:
@@ -28,19 +30,32 @@ def test_period_must_be_positive(ros: RosHarness) -> None:
             DeadlineLoop(ros.executor, period, lambda: None)
 
 
-def test_an_overrunning_tick_skips_deadlines_instead_of_bursting(ros: RosHarness) -> None:
-    stamps: list[float] = []
+def overrunning_tick(stamps: list[float], seconds: float) -> Callable[[], None]:
+    """A tick recording its start times whose 5th call takes ``seconds``."""
 
     def tick() -> None:
         stamps.append(time.perf_counter())
         if len(stamps) == 5:
-            time.sleep(0.045)  # 4.5 periods
+            time.sleep(seconds)
 
-    loop = DeadlineLoop(ros.executor, 0.01, tick)
+    return tick
+
+
+def test_ticks_missed_by_an_overrun_are_caught_up(ros: RosHarness) -> None:
+    stamps: list[float] = []
+    loop = DeadlineLoop(ros.executor, 0.01, overrunning_tick(stamps, 0.045), max_lag=10.0)
     assert loop.spin_until(lambda: len(stamps) >= 12, timeout=60)
-    assert loop.ticks == 12 and loop.skipped >= 4
-    gaps = np.diff(stamps)
-    assert gaps[4] > 0.045  # the tick after the overrun waits for a deadline on the grid
+    assert loop.ticks == 12 and loop.skipped == 0
+    # Every tick keeps to its own deadline or later: the grid did not move.
+    assert stamps[-1] - stamps[0] >= 11 * 0.01 - 1e-3
+
+
+def test_a_stall_beyond_the_lag_drops_deadlines_instead_of_bursting(ros: RosHarness) -> None:
+    stamps: list[float] = []
+    loop = DeadlineLoop(ros.executor, 0.01, overrunning_tick(stamps, 0.045), max_lag=0.015)
+    assert loop.spin_until(lambda: len(stamps) >= 12, timeout=60)
+    assert loop.ticks == 12 and loop.skipped >= 2
+    assert stamps[5] - stamps[4] > 0.045  # the tick after the stall waited for the grid
 
 
 def test_the_loop_drives_the_generator_and_serves_the_other_callbacks(ros: RosHarness) -> None:

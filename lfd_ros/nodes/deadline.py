@@ -9,9 +9,13 @@ it only until ``guard`` seconds before the next deadline, then sleeps to the dea
 calls the tick itself::
 
     ... spin_once(timeout = d_k − guard − now) ... | sleep(d_k − now) | tick() | ...
-    d_{k+1} = d_k + T   (deadlines already past are skipped, as rcl timers do)
+    d_{k+1} = d_k + T
 
-A callback that runs across a deadline delays that tick (never a burst of ticks after it).
+A tick that starts late (a callback ran across its deadline, or the process was not
+scheduled) does not move the grid: the ticks that follow run at once until the loop is
+back on it, as a plain ``time.sleep`` loop does, so the rate holds. Only when the loop
+is more than ``max_lag`` behind are the deadlines in between dropped (``skipped``), so a
+long stall is not followed by a long burst.
 The generator executable runs its tick this way
 (:func:`lfd_ros.nodes.runner.run` with ``deadline_tick=True``).
 """
@@ -30,11 +34,14 @@ __all__ = ["DeadlineLoop", "next_deadline"]
 MAX_GUARD = 4e-4
 
 
-def next_deadline(deadline: float, now: float, period: float) -> float:
-    """The deadline after ``deadline`` on the grid ``deadline + k·period`` (k ≥ 1) that is
-    not already past at ``now`` (s): missed ticks are skipped, not made up in a burst."""
+def next_deadline(deadline: float, now: float, period: float, max_lag: float) -> float:
+    """The deadline after ``deadline`` on the grid ``deadline + k·period`` (s).
+
+    ``deadline + period`` unless that is more than ``max_lag`` seconds in the past at
+    ``now``; then the first grid point not in the past (the ones before it are dropped).
+    """
     following = deadline + period
-    if following >= now:
+    if now - following <= max_lag:
         return following
     # The relative tolerance keeps "now exactly on a grid point" on it despite rounding.
     return deadline + math.ceil((now - deadline) / period - 1e-9) * period
@@ -55,23 +62,27 @@ class DeadlineLoop:
     guard : float, optional
         Time before each deadline in which the executor is not waited on, s; default
         ``min(0.4 ms, 0.4 T)``.
+    max_lag : float, optional
+        How far behind the grid the loop may fall and still run every missed tick, s;
+        default ``10 T``.
 
     Attributes
     ----------
     ticks : int
         Ticks called so far.
     skipped : int
-        Deadlines skipped because a tick or another callback ran past them.
+        Deadlines dropped because the loop was more than ``max_lag`` behind.
     """
 
     def __init__(self, executor: Executor, period: float, tick: Callable[[], None],
-                 guard: float | None = None) -> None:
+                 guard: float | None = None, max_lag: float | None = None) -> None:
         if not (period > 0 and math.isfinite(period)):
             raise ValueError(f"period must be a finite number > 0 s, got {period!r}")
         self.executor = executor
         self.period = float(period)
         self.tick = tick
         self.guard = min(MAX_GUARD, 0.4 * self.period) if guard is None else float(guard)
+        self.max_lag = 10.0 * self.period if max_lag is None else float(max_lag)
         self.ticks = 0
         self.skipped = 0
         self._deadline: float | None = None
@@ -92,7 +103,7 @@ class DeadlineLoop:
             time.sleep(remaining)
         self.tick()
         self.ticks += 1
-        following = next_deadline(deadline, time.perf_counter(), self.period)
+        following = next_deadline(deadline, time.perf_counter(), self.period, self.max_lag)
         self.skipped += round((following - deadline) / self.period) - 1
         self._deadline = following
 

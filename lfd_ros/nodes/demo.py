@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 from lfd_ros import bags, synthetic
 from lfd_ros import conversions as conv
 from lfd_ros.example_bags import bundled_bags_dir
+from lfd_ros.nodes.deadline import DeadlineLoop
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.harness import RosHarness
 from lfd_ros.nodes.learner import LearnerNode
@@ -121,9 +122,12 @@ def run_scenario(scenario: Scenario, timeout: float = 60.0) -> Outcome:
             raise RuntimeError(f"{scenario.name}: the learner did not finish fitting")
         if learner.last_result is None:
             raise RuntimeError(f"{scenario.name}: the fit failed (see the learner's log)")
-        ros.spin_until(lambda: generator.mode == "running", 30)
+        # The generator ticks at absolute deadlines, as its executable does; the executor
+        # serves the simulator, the learner and the recorder between the ticks.
+        loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
+        loop.spin_until(lambda: generator.mode == "running", 30)
         started = time.monotonic()
-        reached = ros.spin_until(lambda: generator.mode == "done", timeout)
+        reached = loop.spin_until(lambda: generator.mode == "done", timeout)
         converge_time = time.monotonic() - started
         statistics = generator.statistics()
         ros.spin_for(0.2)  # let the final zero command and state arrive
