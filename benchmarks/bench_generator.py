@@ -1,6 +1,6 @@
 """Generator node timing, side by side with a plain Python loop, in one run.
 
-    .venv/bin/python benchmarks/bench_generator.py [--seconds 5]
+    .venv/bin/python benchmarks/bench_generator.py [--seconds 5 --repeats 5 --chunks 20]
 
 For each rate (100, 500, 1000 Hz), with a ``sim_robot`` process publishing the state at
 1 kHz to this process, one after the other under that same load:
@@ -13,6 +13,12 @@ For each rate (100, 500, 1000 Hz), with a ``sim_robot`` process publishing the s
   between ticks);
 - the same node with its tick on an rclpy timer in a SingleThreadedExecutor (as when it
   is spun in one executor with other nodes, e.g. by the test harness or ``lfd demo``).
+
+Then, per rate, the same three interleaved in short chunks (``--chunks`` × ``--chunk-seconds``,
+default 20 × 0.5 s each, 10 s per loop in all), their period errors pooled: the machine's
+load comes in bursts of seconds, which a 5 s run of one loop may catch and the next run of
+the other miss, so the per-repeat ratios scatter widely; chunks let all three sample the
+same moments.
 
 Reported: achieved rate, period error |Δt − T| p50/p99/max, tick compute time (state →
 command vector → publish) p50/p99, and state-to-command latency (state arrival → command
@@ -111,8 +117,8 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
 
             for _ in range(repeats):
                 plain = plain_loop(rate, seconds)  # the executor is not spun meanwhile
+                loop.reset()  # a fresh grid after the pause
                 on_deadlines = measure(loop.spin_once)
-                loop._deadline = None  # a fresh grid after the pause
                 timer = generator.create_timer(generator.period, tick)
                 on_timer = measure(lambda: ros.executor.spin_once(timeout_sec=0.01))
                 generator.destroy_timer(timer)
@@ -123,9 +129,15 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
     return runs
 
 
-def pooled_p99(runs: list[np.ndarray], period: float) -> float:
-    """p99 of the period errors of several runs' tick times taken together, s."""
-    return float(np.percentile(np.concatenate([period_errors(r, period) for r in runs]), 99))
+CHUNK_SKIP = 2  # periods dropped at the start of each interleaved chunk
+VARIANTS = (("deadline", "generator (deadline loop)"), ("timer", "generator (rclpy timer)"))
+
+
+def pooled_p99(runs: list[np.ndarray], period: float, skip: int = 0) -> float:
+    """p99 of the period errors of several runs' tick times taken together, s, without
+    the first ``skip`` periods of each run."""
+    errors = [period_errors(r, period)[skip:] for r in runs]
+    return float(np.percentile(np.concatenate(errors), 99))
 
 
 def median(values: list[float]) -> float:
@@ -218,76 +230,103 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--chunks", type=int, default=20,
+                        help="interleaved measurement: chunks per loop (0: none)")
+    parser.add_argument("--chunk-seconds", type=float, default=0.5)
+    parser.add_argument("--parts", default="timing,tick,fit",
+                        help="comma-separated: timing (the loops), tick (direct calls), fit")
     args = parser.parse_args()
     from lfd_ros.nodes.harness import unique_domain_id
 
     dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
                                            joints=tuple(ARM), model="dmp")).model)
-    print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, "
-          f"{args.seconds:.0f} s generator on its deadline loop, {args.seconds:.0f} s on an "
-          f"rclpy timer) per rate, {os.cpu_count()} cores; each row is the median over the "
-          "repeats\n")
-    print(f"{'loop':<30} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
-          "   (period error in µs)")
-    summary = []
-    with unique_domain_id() as domain:
-        for rate in (100.0, 500.0, 1000.0):
-            period = 1.0 / rate
-            runs = run_generator(rate, args.seconds, args.repeats, dmp_json, domain)
+    parts = set(args.parts.split(","))
+    if "timing" in parts:
+        print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, "
+              f"{args.seconds:.0f} s generator on its deadline loop, {args.seconds:.0f} s on an "
+              f"rclpy timer) per rate, {os.cpu_count()} cores; each row is the median over the "
+              "repeats\n")
+        print(f"{'loop':<30} {'rate Hz':>9} {'err p50':>9} {'err p99':>9} {'err max':>9}"
+              "   (period error in µs)")
+        summary = []
+        interleaved = []
+        with unique_domain_id() as domain:
+            for rate in (100.0, 500.0, 1000.0):
+                period = 1.0 / rate
+                runs = run_generator(rate, args.seconds, args.repeats, dmp_json, domain)
+                plain = np.array([timing(run["plain"], period) for run in runs])
+                pooled_plain = pooled_p99([run["plain"] for run in runs], period)
+                fmt = "{:<30} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.1f}"
+                print(fmt.format(f"plain loop {rate:.0f} Hz", *np.median(plain, axis=0)))
+                for variant, label in VARIANTS:
+                    node = np.array([timing(run[variant]["starts"], period) for run in runs])
+                    parts = [run[variant] for run in runs]
+                    compute = [np.percentile(p["durations"], [50, 99]) * 1e6 for p in parts]
+                    total = [np.percentile(p["totals"], [50, 99]) * 1e6 for p in parts]
+                    latency = [np.percentile(p["latencies"], [50, 99]) * 1e6 for p in parts]
+                    print(fmt.format(f"{label} {rate:.0f} Hz", *np.median(node, axis=0))
+                          + f"  compute p50/p99 {median([c[0] for c in compute]):.0f}/"
+                          f"{median([c[1] for c in compute]):.0f} µs, with publish "
+                          f"{median([t[0] for t in total]):.0f}/"
+                          f"{median([t[1] for t in total]):.0f} µs, state→command "
+                          f"{median([q[0] for q in latency]):.0f}/"
+                          f"{median([q[1] for q in latency]):.0f} µs")
+                    ratios = node[:, 2] / plain[:, 2]
+                    pooled = pooled_p99([p["starts"] for p in parts], period) / pooled_plain
+                    summary.append((f"{variant} {rate:.0f} Hz", float(np.median(ratios)),
+                                    pooled, ratios))
+                if args.chunks:
+                    chunks = run_generator(rate, args.chunk_seconds, args.chunks, dmp_json, domain)
+                    # The first periods of a chunk are its start-up (a new timer or grid).
+                    row = [rate, pooled_p99([c["plain"] for c in chunks], period, CHUNK_SKIP)]
+                    for variant, _ in VARIANTS:
+                        starts = [c[variant]["starts"][CHUNK_SKIP:] for c in chunks]
+                        ticks = sum(len(t) - 1 for t in starts)
+                        row += [pooled_p99(starts, period),
+                                ticks / sum(t[-1] - t[0] for t in starts)]
+                    interleaved.append(row)
+        print("\nperiod-error p99 ratio generator / plain loop: median of the per-repeat ratios "
+              "(each repeat's ratio) | ratio of the p99 over all repeats' periods pooled")
+        for label, ratio, pooled, each in summary:
+            print(f"  {label:<16} {ratio:5.2f} ({', '.join(f'{r:.2f}' for r in each)}) | "
+                  f"pooled {pooled:5.2f}")
+        if interleaved:
+            chunk = f"{args.chunk_seconds:g} s"
+            print(f"\ninterleaved: {args.chunks} × ({chunk} plain loop, {chunk} deadline loop, "
+                  f"{chunk} rclpy timer), period errors of all chunks pooled, without the "
+                  f"first {CHUNK_SKIP} of each (the loops sample the same moments of the "
+                  "machine's load)")
+            for rate, plain_p99, deadline_p99, deadline_hz, timer_p99, timer_hz in interleaved:
+                print(f"  {rate:6.0f} Hz  p99 plain {plain_p99 * 1e6:6.1f} µs | deadline loop "
+                      f"{deadline_p99 * 1e6:6.1f} µs ({deadline_p99 / plain_p99:.2f} ×, "
+                      f"{deadline_hz:.1f} Hz) | rclpy timer {timer_p99 * 1e6:6.1f} µs "
+                      f"({timer_p99 / plain_p99:.2f} ×, {timer_hz:.1f} Hz)")
+    if "tick" in parts:
+        print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
+              " | whole tick with publishing, µs")
 
-            plain = np.array([timing(run["plain"], period) for run in runs])
-            pooled_plain = pooled_p99([run["plain"] for run in runs], period)
-            fmt = "{:<30} {:>9.1f} {:>9.1f} {:>9.1f} {:>9.1f}"
-            print(fmt.format(f"plain loop {rate:.0f} Hz", *np.median(plain, axis=0)))
-            for variant, label in (("deadline", "generator (deadline loop)"),
-                                   ("timer", "generator (rclpy timer)")):
-                node = np.array([timing(run[variant]["starts"], period) for run in runs])
-                parts = [run[variant] for run in runs]
-                compute = [np.percentile(p["durations"], [50, 99]) * 1e6 for p in parts]
-                total = [np.percentile(p["totals"], [50, 99]) * 1e6 for p in parts]
-                latency = [np.percentile(p["latencies"], [50, 99]) * 1e6 for p in parts]
-                print(fmt.format(f"{label} {rate:.0f} Hz", *np.median(node, axis=0))
-                      + f"  compute p50/p99 {median([c[0] for c in compute]):.0f}/"
-                      f"{median([c[1] for c in compute]):.0f} µs, with publish "
-                      f"{median([t[0] for t in total]):.0f}/"
-                      f"{median([t[1] for t in total]):.0f} µs, state→command "
-                      f"{median([q[0] for q in latency]):.0f}/"
-                      f"{median([q[1] for q in latency]):.0f} µs")
-                ratios = node[:, 2] / plain[:, 2]
-                pooled = pooled_p99([p["starts"] for p in parts], period) / pooled_plain
-                summary.append((f"{variant} {rate:.0f} Hz", float(np.median(ratios)),
-                                pooled, ratios))
-    print("\nperiod-error p99 ratio generator / plain loop: median of the per-repeat ratios "
-          "(each repeat's ratio) | ratio of the p99 over all repeats' periods pooled")
-    for label, ratio, pooled, each in summary:
-        print(f"  {label:<16} {ratio:5.2f} ({', '.join(f'{r:.2f}' for r in each)}) | "
-              f"pooled {pooled:5.2f}")
+        def report(name: str, *arguments: object) -> None:
+            runs = [tick_compute(*arguments) for _ in range(args.repeats)]  # type: ignore[arg-type]
+            c = np.median([np.percentile(r[0], [50, 99]) for r in runs], axis=0) * 1e6
+            t = np.median([np.percentile(r[1], [50, 99]) for r in runs], axis=0) * 1e6
+            peer = np.median([np.percentile(fixed_workload(c[0] * 1e-6), [50, 99])
+                              for _ in range(args.repeats)], axis=0) * 1e6
+            print(f"  {name:<16} compute p50 {c[0]:6.1f} p99 {c[1]:6.1f} | with publish p50 "
+                  f"{t[0]:6.1f} p99 {t[1]:6.1f}   (median of {args.repeats} runs); a fixed "
+                  f"numpy workload of that p50, same loop: p50 {peer[0]:.1f} p99 {peer[1]:.1f}")
 
-    print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
-          " | whole tick with publishing, µs")
-
-    def report(name: str, *arguments: object) -> None:
-        runs = [tick_compute(*arguments) for _ in range(args.repeats)]  # type: ignore[arg-type]
-        c = np.median([np.percentile(r[0], [50, 99]) for r in runs], axis=0) * 1e6
-        t = np.median([np.percentile(r[1], [50, 99]) for r in runs], axis=0) * 1e6
-        peer = np.median([np.percentile(fixed_workload(c[0] * 1e-6), [50, 99])
-                          for _ in range(args.repeats)], axis=0) * 1e6
-        print(f"  {name:<16} compute p50 {c[0]:6.1f} p99 {c[1]:6.1f} | with publish p50 "
-              f"{t[0]:6.1f} p99 {t[1]:6.1f}   (median of {args.repeats} runs); a fixed "
-              f"numpy workload of that p50, same loop: p50 {peer[0]:.1f} p99 {peer[1]:.1f}")
-
-    report("DMP, 7 joints", dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
-    try:
-        seds_json = model_to_json(fit(FitConfig(
-            bags=(str(ROOT / "bags/planar_c_shape"),), topic="/stylus/point",
-            dims=("x", "y"), model="seds", n_components=7)).model)
-        report("SEDS K=7, 2-D", seds_json, [-0.10, 0.03], ["x", "y"], "pose")
-    except ImportError as err:
-        print(f"  SEDS: not available ({err})")
-
-    times = bench_fit()
-    print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "
-          f"{np.median(times):.2f} s (runs: {', '.join(f'{t:.2f}' for t in times)})")
+        report("DMP, 7 joints", dmp_json, [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8], ARM, "joint")
+        try:
+            seds_json = model_to_json(fit(FitConfig(
+                bags=(str(ROOT / "bags/planar_c_shape"),), topic="/stylus/point",
+                dims=("x", "y"), model="seds", n_components=7)).model)
+            report("SEDS K=7, 2-D", seds_json, [-0.10, 0.03], ["x", "y"], "pose")
+        except ImportError as err:
+            print(f"  SEDS: not available ({err})")
+    if "fit" in parts:
+        times = bench_fit()
+        print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "
+              f"{np.median(times):.2f} s (runs: {', '.join(f'{t:.2f}' for t in times)})")
 
 
 if __name__ == "__main__":

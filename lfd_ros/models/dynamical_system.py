@@ -212,10 +212,10 @@ def safe_step(relative: FloatArray, velocity: FloatArray, dt: float) -> float:
 
     See the module docstring: ``r + s v`` never passes the point closest to the target.
     """
-    vv = float(velocity @ velocity)
+    vv = float(velocity.dot(velocity))
     if vv <= 0.0:
         return dt
-    toward = -float(relative @ velocity)
+    toward = -float(relative.dot(velocity))
     if toward <= 0.0:
         return dt
     return min(dt, toward / vv)

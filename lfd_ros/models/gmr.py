@@ -142,7 +142,8 @@ class GaussianMixtureRegression:
         self._w_matrix = np.hstack([pm, -0.5 * precision.reshape(p.size, -1)])
         self._a_flat = self.A.reshape(p.size, -1)
         self._b_centred = self.b + np.einsum("koi,i->ko", self.A, centre)
-        self._mixed = np.hstack([self._a_flat, self._b_centred])  # (K, O·I + O), one matmul
+        # (K, O·I + O + 1): one matmul gives Σ w_k vec A_k, Σ w_k b_k and Σ w_k.
+        self._mixed = np.hstack([self._a_flat, self._b_centred, np.ones((p.size, 1))])
         self._n_a = self._a_flat.shape[1]
         self._n_in, self._n_out = i.size, o.size
 
@@ -196,9 +197,11 @@ class GaussianMixtureRegression:
         xc = x - self._centre
         features = np.concatenate((xc, np.multiply.outer(xc, xc).ravel()))
         log_w = self._w_const + self._w_matrix @ features
-        weights = np.exp(log_w - log_w.max())  # h_k up to their sum
-        mixed = (weights @ self._mixed) / weights.sum()  # Σ h_k [vec A_k, b_k]
-        return mixed[: self._n_a].reshape(self._n_out, self._n_in) @ xc + mixed[self._n_a :]
+        weights = np.exp(log_w - _max(log_w))  # h_k up to their sum
+        mixed = weights @ self._mixed  # Σ w_k [vec A_k, b_k, 1]
+        n_a = self._n_a
+        velocity = mixed[:n_a].reshape(self._n_out, self._n_in) @ xc + mixed[n_a:-1]
+        return velocity / mixed[-1]
 
     def _points(self, x: ArrayLike) -> FloatArray:
         points = np.asarray(x, dtype=np.float64)
@@ -207,6 +210,9 @@ class GaussianMixtureRegression:
         if points.ndim != 2 or points.shape[1] != self._n_in:
             raise ValueError(f"x must have shape (N, {self._n_in}), got {np.shape(x)}")
         return points
+
+
+_max = np.maximum.reduce  # ndarray.max without its Python-level wrapper
 
 
 def _check_k(n_components: object, n_samples: int) -> int:

@@ -31,7 +31,9 @@ from rclpy.executors import Executor
 __all__ = ["DeadlineLoop", "next_deadline"]
 
 #: Largest guard interval, s: the executor is not waited on within it before a deadline.
-MAX_GUARD = 4e-4
+#: It must cover the executor's return from a wait (~0.1 ms of Python) plus the wake-up
+#: latency of an idle CPU (p99 of a few 100 µs on a busy virtual machine).
+MAX_GUARD = 2e-3
 
 
 def next_deadline(deadline: float, now: float, period: float, max_lag: float) -> float:
@@ -61,7 +63,8 @@ class DeadlineLoop:
         The control callback (e.g. :meth:`GeneratorNode.detach_control_timer`'s result).
     guard : float, optional
         Time before each deadline in which the executor is not waited on, s; default
-        ``min(0.4 ms, 0.4 T)``.
+        ``min(2 ms, 0.4 T)`` (2 ms at 100 Hz, 0.8 ms at 500 Hz, 0.4 ms at 1 kHz). A callback
+        ready within it waits for the tick.
     max_lag : float, optional
         How far behind the grid the loop may fall and still run every missed tick, s;
         default ``10 T``.
@@ -86,6 +89,11 @@ class DeadlineLoop:
         self.ticks = 0
         self.skipped = 0
         self._deadline: float | None = None
+
+    def reset(self) -> None:
+        """Start a new grid: the next :meth:`spin_once` ticks one period from then (after
+        a pause in which the loop was not spun)."""
+        self._deadline = None
 
     def spin_once(self) -> None:
         """Serve the executor until the next deadline, sleep to it, and tick once."""
