@@ -240,8 +240,8 @@ def main() -> None:
 
     dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
                                            joints=tuple(ARM), model="dmp")).model)
-    parts = set(args.parts.split(","))
-    if "timing" in parts:
+    sections = set(args.parts.split(","))
+    if "timing" in sections:
         print(f"generator timing: {args.repeats} × ({args.seconds:.0f} s plain loop, "
               f"{args.seconds:.0f} s generator on its deadline loop, {args.seconds:.0f} s on an "
               f"rclpy timer) per rate, {os.cpu_count()} cores; each row is the median over the "
@@ -301,7 +301,7 @@ def main() -> None:
                       f"{deadline_p99 * 1e6:6.1f} µs ({deadline_p99 / plain_p99:.2f} ×, "
                       f"{deadline_hz:.1f} Hz) | rclpy timer {timer_p99 * 1e6:6.1f} µs "
                       f"({timer_p99 / plain_p99:.2f} ×, {timer_hz:.1f} Hz)")
-    if "tick" in parts:
+    if "tick" in sections:
         print("\ntick, called directly 5000 times: compute (state → model → safety → command)"
               " | whole tick with publishing, µs")
 
@@ -323,7 +323,7 @@ def main() -> None:
             report("SEDS K=7, 2-D", seds_json, [-0.10, 0.03], ["x", "y"], "pose")
         except ImportError as err:
             print(f"  SEDS: not available ({err})")
-    if "fit" in parts:
+    if "fit" in sections:
         times = bench_fit()
         print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "
               f"{np.median(times):.2f} s (runs: {', '.join(f'{t:.2f}' for t in times)})")
