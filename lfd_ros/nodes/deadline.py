@@ -31,8 +31,9 @@ from rclpy.executors import Executor
 __all__ = ["DeadlineLoop", "next_deadline"]
 
 #: Largest guard interval, s: the executor is not waited on within it before a deadline.
-#: It must cover the executor's return from a wait (~0.1 ms of Python) plus the wake-up
-#: latency of an idle CPU (p99 of a few 100 µs on a busy virtual machine).
+#: It must cover how far ``spin_once(timeout)`` overruns its timeout: the executor's Python
+#: before and after the wait, measured for the generator node at p50 ~150 µs and p99
+#: 310–440 µs on the 2-core machine (``docs/generator.md``).
 MAX_GUARD = 2e-3
 
 
@@ -63,7 +64,7 @@ class DeadlineLoop:
         The control callback (e.g. :meth:`GeneratorNode.detach_control_timer`'s result).
     guard : float, optional
         Time before each deadline in which the executor is not waited on, s; default
-        ``min(2 ms, 0.4 T)`` (2 ms at 100 Hz, 0.8 ms at 500 Hz, 0.4 ms at 1 kHz). A callback
+        ``min(2 ms, T/2)`` (2 ms at 100 Hz, 1 ms at 500 Hz, 0.5 ms at 1 kHz). A callback
         ready within it waits for the tick.
     max_lag : float, optional
         How far behind the grid the loop may fall and still run every missed tick, s;
@@ -84,7 +85,7 @@ class DeadlineLoop:
         self.executor = executor
         self.period = float(period)
         self.tick = tick
-        self.guard = min(MAX_GUARD, 0.4 * self.period) if guard is None else float(guard)
+        self.guard = min(MAX_GUARD, 0.5 * self.period) if guard is None else float(guard)
         self.max_lag = 10.0 * self.period if max_lag is None else float(max_lag)
         self.ticks = 0
         self.skipped = 0
