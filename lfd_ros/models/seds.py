@@ -437,7 +437,7 @@ class SEDS(DynamicalSystemModel):
         λ >= 0, the weight of the direction term ``(1/N) Σ_n (1 − cos∠(f(x_n), ẋ_n))``
         added to the ``"mse"`` objective (module docstring). ``0`` is the paper's eq. (7)
         exactly; ``None`` (default): :data:`DEFAULT_DIRECTION_WEIGHT`, 1.0 for ``"mse"``
-        (on LASA it lowers e-dot by 7 % and RMSE by 1 %, ``docs/seds.md``) and 0 for
+        (on LASA it lowers e-dot by 6–9 %, RMSE within 0.3 %, ``docs/seds.md``) and 0 for
         ``"likelihood"``, which takes no other value. The value used is
         ``direction_weight_``.
     em_max_iter : int
