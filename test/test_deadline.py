@@ -24,10 +24,14 @@ def test_next_deadline_keeps_the_grid_and_drops_ticks_only_beyond_the_lag() -> N
     assert next_deadline(1.0, 1.04, 0.01, 0.0) == pytest.approx(1.04)  # exactly on the grid
 
 
-def test_period_must_be_positive(ros: RosHarness) -> None:
+def test_period_guard_and_lag_are_checked(ros: RosHarness) -> None:
     for period in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="period"):
             DeadlineLoop(ros.executor, period, lambda: None)
+    for name in ("guard", "max_lag"):
+        for value in (-1e-3, float("nan"), float("inf")):
+            with pytest.raises(ValueError, match=name):
+                DeadlineLoop(ros.executor, 0.01, lambda: None, **{name: value})
 
 
 def overrunning_tick(stamps: list[float], seconds: float) -> Callable[[], None]:

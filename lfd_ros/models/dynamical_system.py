@@ -267,6 +267,11 @@ class DynamicalSystemModel(MotionModel):
     def _field_batch(self, relative: FloatArray) -> FloatArray:  # pragma: no cover
         raise NotImplementedError
 
+    def _hyperparameters(self) -> dict[str, Any]:
+        """Every constructor argument (the attributes a default instance has) by name, for
+        the model file."""
+        return {name: getattr(self, name) for name in type(self)().__dict__}
+
     # -- fitted state shared by subclasses -----------------------------------------------
 
     def _set_ds_state(self, data: DSData) -> None:

@@ -296,15 +296,6 @@ class GMRDynamics(DynamicalSystemModel):
         self.goal_tolerance = goal_tolerance
         self.goal_time_constant = goal_time_constant
 
-    def _hyperparameters(self) -> dict[str, Any]:
-        return {
-            "n_components": self.n_components, "init": self.init, "reg_covar": self.reg_covar,
-            "tol": self.tol, "max_iter": self.max_iter, "random_state": self.random_state,
-            "shift_to_target": self.shift_to_target, "trim_speed": self.trim_speed,
-            "max_samples": self.max_samples, "goal_tolerance": self.goal_tolerance,
-            "goal_time_constant": self.goal_time_constant,
-        }
-
     def fit(
         self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]
     ) -> GMRDynamics:

@@ -226,6 +226,7 @@ class _Problem:
         moving = speed > 0.0
         # ẋ_n / ‖ẋ_n‖ (zero for the appended zero-velocity sample, which has no direction)
         self.V_unit = np.where(moving[:, None], v / np.where(moving, speed, 1.0)[:, None], 0.0)
+        self.n_moving = int(moving.sum())
 
     def gates(self, theta: FloatArray) -> tuple[Any, ...]:
         """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_nk``, shape (K, N), and intermediates.
@@ -258,7 +259,7 @@ class _Problem:
             value = float(_dot_last(e, e).sum() / self.n)
             df = (2.0 / self.n) * e  # dJ/df_n
             if self.direction_weight > 0.0:
-                term, d_term = _direction_term(f, self.V_unit)
+                term, d_term = _direction_term(f, self.V_unit, self.n_moving)
                 value += self.direction_weight * term
                 df += self.direction_weight * d_term
             # dJ/dA_k = Σ_n h_nk (dJ/df_n) x_nᵀ ; dJ/dlog_gate_nk = h_nk dJ/df_n·(y_nk − f_n)
@@ -329,21 +330,21 @@ class _Problem:
         return theta
 
 
-def _direction_term(f: FloatArray, v_unit: FloatArray) -> tuple[float, FloatArray]:
-    """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` and its gradient with respect to ``f``, (N, D).
+def _direction_term(f: FloatArray, v_unit: FloatArray,
+                    n_moving: int) -> tuple[float, FloatArray]:
+    """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` over the ``n_moving`` samples with ``ẋ_n ≠ 0``,
+    and its gradient with respect to ``f``, (N, D).
 
     ``cos = f·u / ‖f‖_η`` with ``u = ẋ/‖ẋ‖`` and the smoothed norm
     ``‖f‖_η = sqrt(‖f‖² + η²)``, η = 1e-3 (scaled units), so the term stays differentiable
     where ``f = 0``; ``d cos/d f = (u − cos f/‖f‖_η) / ‖f‖_η``. Samples with ``u = 0``
-    contribute nothing.
+    have ``cos = 0`` and a zero gradient, so they drop out of both.
     """
     n = f.shape[0]
     norm = np.sqrt(_dot_last(f, f) + _DIRECTION_ETA**2)
     cosine = _dot_last(f, v_unit) / norm
-    has_direction = _dot_last(v_unit, v_unit) > 0.0
-    value = float(np.sum((1.0 - cosine)[has_direction]) / n)
+    value = float((n_moving - cosine.sum()) / n)
     grad = -(v_unit - (cosine / norm)[:, None] * f) / (n * norm[:, None])
-    grad[~has_direction] = 0.0
     return value, grad
 
 
@@ -511,9 +512,6 @@ class SEDS(DynamicalSystemModel):
         self.max_samples = max_samples
         self.goal_tolerance = goal_tolerance
         self.goal_time_constant = goal_time_constant
-
-    def _hyperparameters(self) -> dict[str, Any]:
-        return {name: getattr(self, name) for name in SEDS().__dict__}
 
     def _check_hyperparameters(self) -> None:
         if self.objective not in ("mse", "likelihood"):

@@ -1,7 +1,7 @@
 """Absolute-deadline control loop: a tick at ``t0 + k·T``, an executor served in between.
 
-An rclpy timer wakes the executor at its deadline, and the executor then spends on the
-order of 100 µs of Python (wait-set rebuild, dispatch) before the callback starts; on a
+An rclpy timer wakes the executor at its deadline, and the executor then spends ~150 µs
+of Python (wait-set rebuild, dispatch; p99 300–450 µs) before the callback starts; on a
 busy 2-core machine that variable delay doubles the p99 period error of the tick compared
 with a plain ``time.sleep`` loop (``benchmarks/bench_generator.py``). :class:`DeadlineLoop`
 keeps the executor for everything else (services, subscriptions, slow timers) but serves
@@ -87,6 +87,10 @@ class DeadlineLoop:
         self.tick = tick
         self.guard = min(MAX_GUARD, 0.5 * self.period) if guard is None else float(guard)
         self.max_lag = 10.0 * self.period if max_lag is None else float(max_lag)
+        for name in ("guard", "max_lag"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0 s, got {value!r}")
         self.ticks = 0
         self.skipped = 0
         self._deadline: float | None = None

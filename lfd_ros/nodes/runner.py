@@ -9,6 +9,7 @@ from __future__ import annotations
 import signal
 import sys
 from collections.abc import Callable
+from functools import partial
 from types import FrameType
 
 import rclpy
@@ -47,12 +48,12 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         if deadline_tick:
-            loop = DeadlineLoop(executor, node.period,  # type: ignore[attr-defined]
-                                node.detach_control_timer())  # type: ignore[attr-defined]
-            while rclpy.ok():
-                loop.spin_once()
+            spin = DeadlineLoop(executor, node.period,  # type: ignore[attr-defined]
+                                node.detach_control_timer()).spin_once  # type: ignore[attr-defined]
+        else:
+            spin = partial(executor.spin_once, timeout_sec=0.1)
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            spin()
     except _StopRequestedError:
         pass
     except (LfdError, ValueError) as err:
