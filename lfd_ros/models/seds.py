@@ -226,7 +226,7 @@ class _Problem:
         moving = speed > 0.0
         # ẋ_n / ‖ẋ_n‖ (zero for the appended zero-velocity sample, which has no direction)
         self.V_unit = np.where(moving[:, None], v / np.where(moving, speed, 1.0)[:, None], 0.0)
-        self.n_moving = int(moving.sum())
+        self.moving = moving
 
     def gates(self, theta: FloatArray) -> tuple[Any, ...]:
         """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_nk``, shape (K, N), and intermediates.
@@ -259,7 +259,7 @@ class _Problem:
             value = float(_dot_last(e, e).sum() / self.n)
             df = (2.0 / self.n) * e  # dJ/df_n
             if self.direction_weight > 0.0:
-                term, d_term = _direction_term(f, self.V_unit, self.n_moving)
+                term, d_term = _direction_term(f, self.V_unit, self.moving)
                 value += self.direction_weight * term
                 df += self.direction_weight * d_term
             # dJ/dA_k = Σ_n h_nk (dJ/df_n) x_nᵀ ; dJ/dlog_gate_nk = h_nk dJ/df_n·(y_nk − f_n)
@@ -331,9 +331,9 @@ class _Problem:
 
 
 def _direction_term(f: FloatArray, v_unit: FloatArray,
-                    n_moving: int) -> tuple[float, FloatArray]:
-    """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` over the ``n_moving`` samples with ``ẋ_n ≠ 0``,
-    and its gradient with respect to ``f``, (N, D).
+                    moving: NDArray[np.bool_]) -> tuple[float, FloatArray]:
+    """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` over the samples with ``ẋ_n ≠ 0`` (``moving``,
+    shape (N,)), and its gradient with respect to ``f``, (N, D).
 
     ``cos = f·u / ‖f‖_η`` with ``u = ẋ/‖ẋ‖`` and the smoothed norm
     ``‖f‖_η = sqrt(‖f‖² + η²)``, η = 1e-3 (scaled units), so the term stays differentiable
@@ -343,7 +343,7 @@ def _direction_term(f: FloatArray, v_unit: FloatArray,
     n = f.shape[0]
     norm = np.sqrt(_dot_last(f, f) + _DIRECTION_ETA**2)
     cosine = _dot_last(f, v_unit) / norm
-    value = float((n_moving - cosine.sum()) / n)
+    value = float(np.sum((1.0 - cosine)[moving]) / n)
     grad = -(v_unit - (cosine / norm)[:, None] * f) / (n * norm[:, None])
     return value, grad
 
