@@ -1,4 +1,5 @@
-# Parameters of the generator node (lfd_ros/nodes/generator.py); these are its defaults.
+# Parameters of the generator node (lfd_ros/nodes/generator.py): its defaults, with the
+# Panda arm's joint limits as workspace bounds (the node's own default is none).
 #   ros2 run lfd_ros generator --ros-args --params-file config/generator.yaml
 generator:
   ros__parameters:
@@ -19,11 +20,19 @@ generator:
     pose_frame: base_link
     joint_state_topic: ~/desired_joint_states
     autostart: true                         # move as soon as a model and a state are there
-    state_timeout: 0.1                      # s: older state -> zero command (watchdog)
+    state_timeout: 0.1                      # s: older state (or a loop stalled longer) -> zero
     speed_scaling: 1.0                      # speed override in [0, 1]
-    tracking_gain: 10.0                     # DMP: v = v_ref + gain (y_ref - y), 1/s
-    # Limits, one value for every dimension or one per dimension (default: none):
-    # max_velocity: [1.0]                   # units/s
-    # max_acceleration: [5.0]               # units/s^2
-    # workspace_lower: [-1.0, -1.0, 0.0]
-    # workspace_upper: [1.0, 1.0, 1.5]
+    tracking_gain: 5.0                      # DMP: v = v_ref + gain (y_ref - y), 1/s; stable
+                                            # for loop delays up to pi/2/gain = 0.31 s
+    actuation_delay: 0.0                    # s: known command -> motion delay of the robot
+    delay_compensation: true                # predict the state over its delay, bound the
+                                            # gain by it, slow down as it grows
+    # Limits, one value for every dimension or one per dimension; x, y, z (and the
+    # quaternion rates) are limited as a norm. Conservative defaults: raise them for
+    # your robot ([] = no limit).
+    max_velocity: [0.5]                     # units/s (rad/s for joints, m/s for x y z)
+    max_acceleration: [2.0]                 # units/s^2: also the ramp after a stop
+    # Workspace bounds (per dimension; joint limits for a joint model): a model or a
+    # ~/goal outside them is refused, and no command leaves them ([] = none). Panda:
+    workspace_lower: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]
+    workspace_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]

@@ -87,10 +87,21 @@ def joint_state_to_arrays(
     positions : ndarray, shape (J,)
         rad (revolute) or m (prismatic).
     velocities : ndarray, shape (J,) or None
-        rad/s or m/s, None when the message carries no velocities.
+        rad/s or m/s, None when the message carries no velocities (or not one per name).
+
+    Raises
+    ------
+    MissingNameError
+        ``position`` does not hold one value per name (a malformed message).
     """
     positions = np.asarray(msg.position, dtype=np.float64)
     velocities = np.asarray(msg.velocity, dtype=np.float64)
+    n_names = len(msg.name)
+    if positions.shape != (n_names,):
+        raise MissingNameError(
+            f"JointState: {positions.size} positions for {n_names} joint names"
+            + (f" ({', '.join(msg.name)})" if n_names else "")
+        )
     has_velocity = velocities.shape == positions.shape
     if index is not None:
         positions = positions[list(index)]
@@ -112,7 +123,8 @@ class JointStateSelector:
     Raises
     ------
     MissingNameError
-        A wanted joint is not in the message (names it and the joints that are).
+        A wanted joint is not in the message (names it and the joints that are), or the
+        message does not hold one position per name.
     """
 
     def __init__(self, names: Sequence[str], where: str = "JointState") -> None:
@@ -133,7 +145,10 @@ class JointStateSelector:
                 )
             self._index = [available.index(n) for n in self.names]
             self._message_names = available
-        return joint_state_to_arrays(msg, self._index)
+        try:
+            return joint_state_to_arrays(msg, self._index)
+        except MissingNameError as err:
+            raise MissingNameError(f"{self.where}: {err}") from None
 
 
 def pose_index(names: Sequence[str], where: str = "pose") -> list[int]:

@@ -5,10 +5,14 @@ Per tick, in this order (D = command dimension, units of the state per second):
 
 1. a command with a NaN or inf is replaced by zero (and reported);
 2. speed scaling: ``v ← s · v`` with ``0 ≤ s ≤ 1``;
-3. velocity limits: ``v ← v · min(1, min_i v_max,i / |v_i|)`` — one factor for every
-   component, so the direction of motion is kept;
+3. velocity limits: ``v ← v · min(1, min_i v_max,i / |v_i|, min_g v_max,g / ‖v_g‖)`` —
+   one factor for every component, so the direction of motion is kept. Components in a
+   *norm group* g (e.g. the x, y, z of a Cartesian model) are limited together, as a
+   speed ``‖v_g‖ ≤ v_max,g`` (the smallest limit of the group's members), not each on
+   its own (which would let a diagonal motion reach ``√3 · v_max``);
 4. acceleration limits: ``Δv = v − v_prev`` is scaled the same way so that
-   ``|Δv_i| ≤ a_max,i · dt``; this also smooths a goal change or a model hot swap;
+   ``|Δv_i| ≤ a_max,i · dt`` (``‖Δv_g‖ ≤ a_max,g · dt`` in a norm group); this also
+   smooths a goal change, a model hot swap and a resume after a watchdog stop;
 5. workspace bounds: components that would carry ``x + v·dt`` further outside
    ``[lower, upper]`` are zeroed.
 
@@ -50,6 +54,9 @@ class SafetyLimits:
         Box the state must stay in (``-inf`` / ``inf`` entries leave a dimension free).
     speed_scale : float
         Factor in [0, 1] applied to every command (a speed override).
+    norm_groups : sequence of sequence of int
+        Index groups whose velocity and acceleration are limited as a Euclidean norm
+        (e.g. ``[[0, 1, 2]]`` for the x, y, z of a pose model).
     """
 
     max_velocity: float | ArrayLike | None = None
@@ -57,6 +64,7 @@ class SafetyLimits:
     workspace_lower: ArrayLike | None = None
     workspace_upper: ArrayLike | None = None
     speed_scale: float = 1.0
+    norm_groups: tuple[tuple[int, ...], ...] = ()
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.speed_scale <= 1.0:
@@ -85,6 +93,14 @@ class SafetyFilter:
             raise ValueError("workspace_lower must not exceed workspace_upper")
         self._bounded = bool(np.isfinite(self._lower).any() or np.isfinite(self._upper).any())
         self._speed_scale = float(limits.speed_scale)
+        self._groups = tuple(list(group) for group in limits.norm_groups if len(group) > 1)
+        for group in self._groups:
+            if min(group) < 0 or max(group) >= n_dims:
+                raise ValueError(f"norm group {group} is outside the {n_dims} dimensions")
+        self._singles = None
+        if self._groups:
+            grouped = {i for group in self._groups for i in group}
+            self._singles = [i for i in range(n_dims) if i not in grouped]
         self.last_command = np.zeros(n_dims)
         #: True when the last :meth:`filter` call replaced a non-finite command by zero.
         self.rejected_nonfinite = False
@@ -109,12 +125,15 @@ class SafetyFilter:
         command = desired * self._speed_scale if self._speed_scale != 1.0 else desired
         limited = self._speed_scale != 1.0
         if self._max_velocity is not None:
-            factor = _shrink(command, self._max_velocity)
+            factor = self._shrink(command, self._max_velocity)
             if factor < 1.0:
                 command, limited = command * factor, True
-        if self._max_acceleration is not None and dt > 0:
+        if self._max_acceleration is not None:
             change = command - self.last_command
-            factor = _shrink(change, self._max_acceleration * dt)
+            if dt > 0:
+                factor = self._shrink(change, self._max_acceleration * dt)
+            else:  # no time, no change
+                factor = 0.0 if change.any() else 1.0
             if factor < 1.0:
                 command, limited = self.last_command + change * factor, True
         if self._bounded and math.isfinite(float(position.dot(position))):
@@ -131,6 +150,18 @@ class SafetyFilter:
         """A zero command (recorded as the last one)."""
         self.last_command = np.zeros(self.n_dims)
         return self.last_command.copy()
+
+    def _shrink(self, vector: FloatArray, bound: FloatArray) -> float:
+        """Largest factor in (0, 1] that brings every single component and every norm
+        group of ``vector`` within ``bound``."""
+        if self._singles is None:
+            return _shrink(vector, bound)
+        ratio = 0.0
+        if self._singles:
+            ratio = float(np.max(np.abs(vector[self._singles]) / bound[self._singles]))
+        for group in self._groups:
+            ratio = max(ratio, float(np.linalg.norm(vector[group])) / float(bound[group].min()))
+        return 1.0 / ratio if ratio > 1.0 else 1.0
 
 
 def _shrink(vector: FloatArray, bound: FloatArray) -> float:

@@ -67,3 +67,23 @@ def test_stop_is_immediate_and_resets_the_history() -> None:
 def test_bad_limits(limits: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         SafetyFilter(SafetyLimits(**limits), 2)  # type: ignore[arg-type]
+
+
+def test_norm_group_limits_the_cartesian_speed_not_each_axis() -> None:
+    safety = SafetyFilter(SafetyLimits(max_velocity=[0.5], norm_groups=((0, 1),)), 3)
+    out = safety.filter(np.zeros(3), np.array([1.0, 1.0, 0.2]), 0.01)
+    assert np.linalg.norm(out[:2]) == pytest.approx(0.5)  # not 0.5·√2
+    np.testing.assert_allclose(out[0], out[1])  # direction kept
+    single = SafetyFilter(SafetyLimits(max_velocity=[0.5]), 3)
+    assert np.linalg.norm(single.filter(np.zeros(3), np.array([1.0, 1.0, 0.2]), 0.01)[:2]) \
+        == pytest.approx(0.5 * np.sqrt(2))
+    with pytest.raises(ValueError, match="norm group"):
+        SafetyFilter(SafetyLimits(norm_groups=((0, 5),)), 3)
+
+
+def test_acceleration_limit_allows_no_change_without_time() -> None:
+    safety = SafetyFilter(SafetyLimits(max_acceleration=[1.0]), 2)
+    out = safety.filter(np.zeros(2), np.array([1.0, 0.0]), 0.0)
+    np.testing.assert_array_equal(out, [0.0, 0.0])
+    out = safety.filter(np.zeros(2), np.array([1.0, 0.0]), 0.01)
+    np.testing.assert_allclose(out, [0.01, 0.0])

@@ -56,6 +56,7 @@ from lfd_ros.models.fitting import lwr_weights, ridge_weights
 from lfd_ros.models.inputs import (
     DemonstrationsLike,
     as_demonstration_set,
+    check_in_range,
     check_nonnegative,
     check_positive,
     check_vector,
@@ -69,6 +70,9 @@ FORMULATIONS = ("ijspeert2013", "pastor2009")
 REGRESSIONS = ("ridge", "lwr")
 TYPE = "DMP"
 VERSION = 1
+#: Temporal scaling τ a model may run with, s: shorter is not a motion a robot can make
+#: (τ → 0 makes every step divide by it), longer is not one anybody waits for.
+TAU_RANGE = (1e-3, 1e4)
 #: Relative tolerance on the grid step under which a time grid counts as uniform.
 UNIFORM_GRID_RTOL = 1e-9
 
@@ -639,7 +643,7 @@ class DMP(DMPHyperparameters, MotionModel):
     @tau.setter
     def tau(self, value: float) -> None:
         self._check_fitted()
-        self._tau = check_positive("tau", value)
+        self._tau = check_in_range("tau", value, *TAU_RANGE, "s")
         self._step_dt = -1.0  # transition matrices depend on τ
 
     @property
@@ -971,7 +975,7 @@ class DMP(DMPHyperparameters, MotionModel):
             weights=weights,
             start=check_vector("start", _require(data, "start"), d),
             goal=check_vector("goal", _require(data, "goal"), d),
-            tau=check_positive("tau", _require(data, "tau")),
+            tau=check_in_range("tau", _require(data, "tau"), *TAU_RANGE, "s"),
             dt=check_positive("dt", _require(data, "dt")),
             scaled=np.array([bool(s) for s in scaled]),
             n_demonstrations=n_demos,

@@ -136,6 +136,15 @@ def check_positive(name: str, value: object) -> float:
     return number
 
 
+def check_in_range(name: str, value: object, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float, or ValueError naming ``name`` unless in ``[low, high]``."""
+    number = check_positive(name, value) if low > 0 else check_nonnegative(name, value)
+    if not low <= number <= high:
+        raise ValueError(f"{name} must be in [{low:g}, {high:g}]{' ' + unit if unit else ''}, "
+                         f"got {value!r}")
+    return number
+
+
 def check_nonnegative(name: str, value: object) -> float:
     """``value`` as a float, or ValueError naming ``name`` unless finite and ≥ 0."""
     try:

@@ -1,11 +1,15 @@
 """Generator node: runs a motion model at a fixed rate from the robot's measured state and
 publishes commands that ros2_control, MoveIt Servo or Cartesian controllers accept.
 
-Each tick (``rate_hz``, default 100, up to 1000): take the newest state, step the model
-(SEDS/GMR: ``ẋ = f(x − x*)``; DMP: phase-driven with phase stopping on tracking error,
-its reference velocity plus ``tracking_gain`` times the tracking error),
-pass the velocity through the safety layer (:mod:`lfd_ros.safety`), publish. Within the
-goal tolerance it publishes zero once, sets ``~/motion_done`` and stops.
+Each tick (``rate_hz``, default 100, up to 1000): take the newest state, and hand it to
+the ROS-free control step (:class:`lfd_ros.control.ControlStep`: the state's age, its
+prediction over the delay from the commands already sent, the delay-bounded tracking
+gain and slow-down, the model step — SEDS/GMR ``ẋ = f(x − x*)``; DMP phase-driven with
+phase stopping, its reference velocity plus ``tracking_gain`` times the tracking error —
+and the safety layer, :mod:`lfd_ros.safety`); publish. Within the goal tolerance it
+publishes zero once, sets ``~/motion_done`` and stops. Every tick is guarded: whatever
+fails (a malformed message, a model error), zero is published, the cause is logged and
+the node keeps running.
 
 Inputs: the model (``model_topic``, a ``std_msgs/String`` with the model JSON, latched;
 or ``model_file``), the state (``state_source``: ``joint_state`` — ``sensor_msgs/JointState``
@@ -29,17 +33,21 @@ name                    message, topic parameter                    for
 ======================  ==========================================  ==========================
 
 Safety: no NaN or inf is ever published (zero instead, logged); a watchdog commands zero
-while the state is older than ``state_timeout``; zero on stop and on shutdown; a model
-whose dimension names do not match the state is rejected and the previous model kept;
-a new model takes over from the current state and command (hot swap) within the
-acceleration limit. Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
+while the state is older than ``state_timeout`` or the loop itself stalled longer; zero
+on stop and on shutdown (never depending on the state); a model is refused, with the
+reason, and the previous one kept, when its dimension names do not match the state, its
+goal is outside the workspace bounds, or its dry run (start and a few ticks on a copy)
+fails or produces NaN/inf; a goal on ``~/goal`` outside the bounds is refused; a new
+model takes over from the current state and command (hot swap) within the acceleration
+limit. Cartesian velocities (x, y, z) are limited as a speed (norm), not per axis.
+Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
 motion, for models with x/y/z dimensions) and ``/diagnostics`` (achieved rate and tick
 time statistics, once a second).
 """
 
 from __future__ import annotations
 
-import math
+import functools
 import time
 from collections import deque
 from collections.abc import Callable
@@ -59,12 +67,15 @@ from std_srvs.srv import Trigger
 
 from lfd_ros import conversions as conv
 from lfd_ros import quaternion
+from lfd_ros.control import ControlOutput, ControlSettings, ControlStep, StateSample
 from lfd_ros.errors import LfdError
+from lfd_ros.model_check import ModelCheckError, check_goal, dry_run, model_starts
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import load_model, model_from_json
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of, subset_of
 from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
 from lfd_ros.nodes.tf_listener import TransformListener
+from lfd_ros.prediction import measurement_time
 from lfd_ros.rollout import reproduce
 from lfd_ros.safety import SafetyFilter, SafetyLimits
 
@@ -73,6 +84,8 @@ OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_sta
 STATE_SOURCES = ("joint_state", "pose", "tf")
 STRINGS = Parameter.Type.STRING_ARRAY
 DOUBLES = Parameter.Type.DOUBLE_ARRAY
+#: A header stamp more than this far behind its arrival (s) is taken as another clock's.
+STAMP_MAX_LAG = 1.0
 
 SPECS = (
     Spec("rate_hz", 100.0, "control rate, Hz", read_only=True,
@@ -108,21 +121,26 @@ SPECS = (
     Spec("autostart", True, "start moving as soon as a model and a state are there"),
     Spec("state_timeout", 0.1, "watchdog: command zero when the state is older, s",
          check=in_range(0.0, 60.0, low_open=True)),
-    Spec("max_velocity", [], "per-dimension speed limit, units/s ([] none, one value all)",
-         list_type=DOUBLES),
-    Spec("max_acceleration", [], "per-dimension command change limit, units/s²",
-         list_type=DOUBLES),
+    Spec("max_velocity", [0.5], "speed limit, units/s (one value for all dimensions or one "
+         "per dimension; x, y, z limited as a norm; [] = none)", list_type=DOUBLES),
+    Spec("max_acceleration", [2.0], "command change limit, units/s² (one value or one per "
+         "dimension; [] = none)", list_type=DOUBLES),
     Spec("workspace_lower", [], "lower workspace bound per dimension ([] = none)",
          list_type=DOUBLES),
     Spec("workspace_upper", [], "upper workspace bound per dimension ([] = none)",
          list_type=DOUBLES),
     Spec("speed_scaling", 1.0, "speed override in [0, 1]", check=in_range(0.0, 1.0)),
-    Spec("tracking_gain", 10.0, "trajectory models (DMP): v = v_ref + gain (y_ref - y), 1/s",
+    Spec("tracking_gain", 5.0, "trajectory models (DMP): v = v_ref + gain (y_ref - y), 1/s",
          check=in_range(0.0, 1e4)),
+    Spec("actuation_delay", 0.0, "known delay from a command to the robot moving with it, "
+         "s (added to the measured state age)", check=in_range(0.0, 10.0)),
+    Spec("delay_compensation", True, "predict the state over its delay, bound the gain by "
+         "the delay and slow down as it grows (false: the plain law on the newest state)"),
 )
 
 
-def _limits(values: dict[str, Any]) -> SafetyLimits:
+def _limits(values: dict[str, Any],
+            norm_groups: tuple[tuple[int, ...], ...] = ()) -> SafetyLimits:
     def vector(name: str) -> list[float] | None:
         return list(values[name]) or None
 
@@ -132,7 +150,19 @@ def _limits(values: dict[str, Any]) -> SafetyLimits:
         workspace_lower=vector("workspace_lower"),
         workspace_upper=vector("workspace_upper"),
         speed_scale=float(values["speed_scaling"]),
+        norm_groups=norm_groups,
     )
+
+
+def _norm_groups(names: tuple[str, ...]) -> tuple[tuple[int, ...], ...]:
+    """Index groups limited as a norm: the Cartesian position x, y, z (two or more of
+    them) and the quaternion rates of a pose model."""
+    groups = []
+    for members in (("x", "y", "z"), conv.QUATERNION_NAMES):
+        group = tuple(names.index(n) for n in members if n in names)
+        if len(group) > 1:
+            groups.append(group)
+    return tuple(groups)
 
 
 def _validate(values: dict[str, Any]) -> None:
@@ -143,6 +173,21 @@ def _validate(values: dict[str, Any]) -> None:
     lower, upper = values["workspace_lower"], values["workspace_upper"]
     if lower and upper and len(lower) != len(upper):
         raise ValueError("workspace_lower and workspace_upper need the same length")
+
+
+def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
+    """An input callback that logs any failure and keeps the node on its last good state
+    (a message that breaks a callback must not end the node)."""
+
+    @functools.wraps(callback)
+    def guarded(self: GeneratorNode, *args: Any) -> None:
+        try:
+            callback(self, *args)
+        except Exception as err:
+            self.get_logger().error(f"{callback.__name__.lstrip('_')}: {type(err).__name__}: "
+                                    f"{err}; keeping the last good state")
+
+    return guarded
 
 
 class TickStatistics:
@@ -156,15 +201,22 @@ class TickStatistics:
         self.totals: deque[float] = deque(maxlen=window)
         #: Age of the state when its command was published: arrival → publish, s.
         self.latencies: deque[float] = deque(maxlen=window)
+        #: Feedback delay the control step measured (state age + actuation delay), s.
+        self.delays: deque[float] = deque(maxlen=window)
+        #: Speed factor the control step ran at, in (0, 1].
+        self.speeds: deque[float] = deque(maxlen=window)
 
-    def add(self, start: float, compute: float, total: float, latency: float) -> None:
+    def add(self, start: float, compute: float, total: float, latency: float,
+            delay: float = 0.0, speed: float = 1.0) -> None:
         """Record a tick that started at ``start`` (s, monotonic), computed its command in
         ``compute`` s, finished publishing after ``total`` s, ``latency`` s after its state
-        arrived."""
+        arrived, with feedback delay ``delay`` s and speed factor ``speed``."""
         self.starts.append(start)
         self.durations.append(compute)
         self.totals.append(total)
         self.latencies.append(latency)
+        self.delays.append(delay)
+        self.speeds.append(speed)
 
     def achieved_rate(self) -> float:
         """Ticks per second over the window (0 before two ticks)."""
@@ -173,7 +225,8 @@ class TickStatistics:
         return (len(self.starts) - 1) / (self.starts[-1] - self.starts[0])
 
     def percentiles(self, which: str = "durations") -> tuple[float, float, float]:
-        """p50, p99 and max of the tick compute time (or ``"totals"``, ``"latencies"``), s."""
+        """p50, p99 and max of the tick compute time (or ``"totals"``, ``"latencies"``,
+        ``"delays"``, ``"speeds"``), s."""
         samples = getattr(self, which)
         if not samples:
             return 0.0, 0.0, 0.0
@@ -194,9 +247,10 @@ class GeneratorNode(Node):
         self.rate_hz = float(values["rate_hz"])
         self.period = 1.0 / self.rate_hz
         self.model: MotionModel | None = None
-        self._safety: SafetyFilter | None = None
+        self._control: ControlStep | None = None
         self._state_message: Any = None
-        self._state_received_at = -np.inf
+        self._state_received_at = -np.inf  # monotonic arrival of the newest state, s
+        self._state_measured_at = -np.inf  # monotonic time it was measured, s
         self._extract: Any = None  # message -> state vector (D,) for the current model
         self._quaternion: list[int] | None = None  # qx..qw positions in the model state
         self._pose_slots: list[int] = []  # where each model dimension goes in a (7,) pose
@@ -204,9 +258,15 @@ class GeneratorNode(Node):
         #: "idle" (autostart may begin), "running", "done" (goal reached) or "stopped"
         #: (by ~/stop: only ~/start moves again).
         self.mode = "idle"
+        #: Why the last tick commanded zero while running ("" while moving).
+        self.hold_reason = ""
         self.watchdog_active = False
         self.nonfinite_count = 0
-        self._last_tick = None
+        #: Ticks that failed and were turned into a zero command (any exception).
+        self.failed_ticks = 0
+        self._last_refusal = ""
+        self._hold_status = ""
+        self._state_problem = ""  # why the newest state message was refused ("" if not)
         self._statistics = TickStatistics(window=max(10, int(5 * self.rate_hz)))
         self._outputs = tuple(values["outputs"])
         self._controller_joints = tuple(values["controller_joints"])
@@ -215,7 +275,8 @@ class GeneratorNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         if values["model_file"]:
             model = load_model(values["model_file"])  # a bad file stops the node at start
-            self._accept_model(model, f"file {values['model_file']}")
+            if not self._accept_model(model, f"file {values['model_file']}"):
+                raise LfdError(f"model_file {values['model_file']}: {self._last_refusal}")
 
     # ------------------------------------------------------------------ set-up
 
@@ -263,23 +324,39 @@ class GeneratorNode(Node):
     def _cache_tick_parameters(self) -> None:
         """Plain attributes for what the tick reads (no dict look-ups in the hot path)."""
         self._state_timeout = float(self._values["state_timeout"])
-        self._tracking_gain = float(self._values["tracking_gain"])
         self._from_tf = self._values["state_source"] == "tf"
+
+    def _control_settings(self) -> ControlSettings:
+        values = self._values
+        return ControlSettings(
+            period=self.period, state_timeout=float(values["state_timeout"]),
+            tracking_gain=float(values["tracking_gain"]),
+            actuation_delay=float(values["actuation_delay"]),
+            delay_compensation=bool(values["delay_compensation"]))
+
+    def _safety_for(self, names: tuple[str, ...]) -> SafetyFilter:
+        return SafetyFilter(_limits(self._values, _norm_groups(names)), len(names))
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
         self._values = current_values(self, SPECS)
         self._cache_tick_parameters()
-        if self._safety is not None:
-            last = self._safety.last_command
-            self._safety = SafetyFilter(_limits(self._values), self._safety.n_dims)
-            self._safety.reset(last)
+        control = self._control
+        if control is not None:
+            safety = self._safety_for(tuple(control.model.names_))
+            safety.reset(control.safety.last_command)
+            control.swap(control.model, safety)
+            control.settings = self._control_settings()
 
     # ------------------------------------------------------------------ inputs
 
-    def _on_state(self, msg: Any, received_at: float | None = None) -> None:
-        """A new state sample (``received_at``: time.monotonic() of its arrival)."""
+    def _on_state(self, msg: Any, received_at: float | None = None,
+                  stamp_lag: float | None = None) -> None:
+        """A new state sample (``received_at``: time.monotonic() of its arrival;
+        ``stamp_lag``: arrival wall time minus its header stamp, s, if it has one)."""
         self._state_message = msg
         self._state_received_at = time.monotonic() if received_at is None else received_at
+        self._state_measured_at = measurement_time(self._state_received_at, stamp_lag,
+                                                   STAMP_MAX_LAG)
 
     def _poll_state(self) -> None:
         """Take the newest state message waiting in the state subscription, if any."""
@@ -289,8 +366,13 @@ class GeneratorNode(Node):
         with subscription.handle:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         if taken is not None:
-            age = (time.time_ns() - taken[1]["received_timestamp"]) * 1e-9
-            self._on_state(taken[0], time.monotonic() - max(age, 0.0))
+            msg, info = taken
+            received_wall = info["received_timestamp"] * 1e-9
+            age = max(time.time() - received_wall, 0.0)
+            stamp = msg.header.stamp
+            stamp_lag = (received_wall - (stamp.sec + stamp.nanosec * 1e-9)
+                         if stamp.sec or stamp.nanosec else None)
+            self._on_state(msg, time.monotonic() - age, stamp_lag)
 
     def destroy_node(self) -> None:
         """Destroy the node and its state reader."""
@@ -328,6 +410,14 @@ class GeneratorNode(Node):
         if {"twist", "pose"} & set(self._outputs):
             conv.pose_index(names, "outputs twist/pose")
 
+    def _bounds(self, n_dims: int) -> tuple[FloatArray | None, FloatArray | None]:
+        """Workspace bounds (D,) each, or None where not configured."""
+        lower, upper = self._values["workspace_lower"], self._values["workspace_upper"]
+        return (np.broadcast_to(np.asarray(lower, dtype=np.float64), (n_dims,)) if lower
+                else None,
+                np.broadcast_to(np.asarray(upper, dtype=np.float64), (n_dims,)) if upper
+                else None)
+
     def _accept_model(self, model: MotionModel, origin: str) -> bool:
         names = tuple(model.names_)
         try:
@@ -339,31 +429,44 @@ class GeneratorNode(Node):
                 )
             self._check_outputs(names)
             extract = self._extractor(names)
-            safety = SafetyFilter(_limits(self._values), len(names))
+            safety = self._safety_for(names)
+            check_goal(model.goal, names, *self._bounds(len(names)), what="model goal")
+            state = self._read_state(extract)
+            dry_run(model, model_starts(model, state), self.period)
         except (LfdError, ValueError) as err:
+            self._last_refusal = str(err)
             self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
                                     f"{'previous one' if self.model else 'no model'}")
             return False
-        previous = self.model
-        if self._safety is not None and previous is not None and previous.names_ == model.names_:
-            safety.reset(self._safety.last_command)  # hot swap: continue from the last command
-        self.model, self._extract, self._safety = model, extract, safety
-        self._quaternion = (
+        previous = self._control
+        if previous is not None and previous.model.names_ == model.names_:
+            safety.reset(previous.safety.last_command)  # hot swap: continue from the last command
+            previous.swap(model, safety)
+            control = previous
+        else:
+            if previous is not None:
+                self._publish_zero()  # other dimensions: stop the old ones first
+            control = ControlStep(model, safety, self._control_settings())
+        quaternion_index = (
             [names.index(q) for q in conv.QUATERNION_NAMES]
             if set(conv.QUATERNION_NAMES) <= set(names) else None
         )
+        control.quaternion = quaternion_index
+        self.model, self._extract, self._control = model, extract, control
+        self._quaternion = quaternion_index
         if set(names) <= set(conv.POSE_NAMES):
             self._pose_slots, self._pose_slots_for = conv.pose_index(names), names
         self.get_logger().info(f"model {type(model).__name__} {list(names)} from {origin}")
         if self.mode == "running":
-            state = self._fresh_state()
-            if state is not None:
-                model.start(state, safety.last_command)
-                self._publish_preview(state)
+            sample = self._sample()
+            if sample is not None:
+                control.begin(sample, time.monotonic())
+                self._publish_preview(sample.position)
         elif self.mode == "done":
             self.mode = "idle"
         return True
 
+    @_guarded
     def _on_model(self, msg: String) -> None:
         try:
             model = model_from_json(msg.data, f"topic {self._values['model_topic']}")
@@ -372,26 +475,31 @@ class GeneratorNode(Node):
             return
         self._accept_model(model, f"topic {self._values['model_topic']}")
 
+    @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
-        goal = np.asarray(msg.data, dtype=np.float64)
         if self.model is None:
             self.get_logger().error("goal ignored: no model yet")
             return
-        if goal.shape != (self.model.n_dims,) or not np.isfinite(goal).all():
-            self.get_logger().error(
-                f"goal ignored: ~/goal needs {self.model.n_dims} finite values "
-                f"({', '.join(self.model.names_)}), got {goal.tolist()}"
-            )
+        names = tuple(self.model.names_)
+        try:
+            check_goal(msg.data, names, *self._bounds(len(names)), what="~/goal")
+        except ModelCheckError as err:
+            self.get_logger().error(f"goal refused: {err}")
             return
-        self.model.set_goal(goal)
+        self.model.set_goal(np.asarray(msg.data, dtype=np.float64))
         if self.mode == "done":
             self.mode = "idle"
-        state = self._fresh_state()
-        if state is not None and self.mode == "running":
-            self._publish_preview(state)
+        sample = self._sample()
+        if sample is not None and self.mode == "running":
+            self._publish_preview(sample.position)
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        response.success, response.message = self._begin()
+        try:
+            response.success, response.message = self._begin()
+        except Exception as err:  # e.g. a model that cannot start from this state
+            self.get_logger().error(f"~/start failed: {type(err).__name__}: {err}")
+            self._publish_zero()
+            response.success, response.message = False, f"{type(err).__name__}: {err}"
         return response
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -401,36 +509,51 @@ class GeneratorNode(Node):
 
     # ------------------------------------------------------------------ running
 
-    def _fresh_state(self) -> FloatArray | None:
-        """The state for the current model, or None if missing, stale or invalid."""
-        if self._extract is None:
+    def _read_state(self, extract: Any = None) -> FloatArray | None:
+        """The newest state vector for the current model (or for ``extract``), fresh or
+        not; None if there is none or it is malformed (logged, throttled)."""
+        extract = self._extract if extract is None else extract
+        if extract is None:
             return None
         self._poll_state()
         if self._from_tf:
             assert self._tf is not None
-            self._state_received_at = self._tf.received_at
+            self._state_received_at = self._state_measured_at = self._tf.received_at
         elif self._state_message is None:
             return None
-        if time.monotonic() - self._state_received_at > self._state_timeout:
-            return None
         try:
-            return np.asarray(self._extract(self._state_message), dtype=np.float64)
+            position = np.asarray(extract(self._state_message), dtype=np.float64)
         except LfdError as err:
-            self.get_logger().error(str(err), throttle_duration_sec=1.0)
+            self._state_problem = f"robot state refused: {err}"
+            self.get_logger().error(self._state_problem, throttle_duration_sec=1.0)
             return None
+        self._state_problem = ""
+        return position
+
+    def _sample(self) -> StateSample | None:
+        """The newest state as a :class:`StateSample` (any age), or None."""
+        position = self._read_state()
+        return None if position is None else StateSample(position, self._state_measured_at)
+
+    def _fresh_state(self) -> FloatArray | None:
+        """The state for the current model, or None if missing, stale or invalid."""
+        sample = self._sample()
+        if sample is None or time.monotonic() - sample.time > self._state_timeout:
+            return None
+        return sample.position
 
     def _begin(self) -> tuple[bool, str]:
-        if self.model is None:
+        if self.model is None or self._control is None:
             return False, "no model yet"
-        state = self._fresh_state()
-        if state is None or not np.isfinite(state).all():
+        sample = self._sample()
+        now = time.monotonic()
+        if (sample is None or now - sample.time > self._state_timeout
+                or not np.isfinite(sample.position).all()):
             return False, "no fresh, finite robot state yet"
-        assert self._safety is not None
-        self.model.start(state, self._safety.last_command)
+        self._control.begin(sample, now)
         self.mode = "running"
-        self._last_tick = None
         self._done_publisher.publish(Bool(data=False))
-        self._publish_preview(state)
+        self._publish_preview(sample.position)
         return True, "started"
 
     def stop(self) -> None:
@@ -452,73 +575,78 @@ class GeneratorNode(Node):
         self._publish_zero()
 
     def _tick(self) -> None:
+        """One guarded control tick: whatever fails, zero is published and the cause
+        logged; the node keeps running."""
+        try:
+            self._control_tick()
+        except Exception as err:  # the loop must survive anything
+            self.failed_ticks += 1
+            self.get_logger().error(f"control tick failed ({type(err).__name__}: {err}): "
+                                    f"commanding zero", throttle_duration_sec=1.0)
+            self._publish_zero()
+
+    def _control_tick(self) -> None:
         started = time.perf_counter()
         now = time.monotonic()
-        if self.model is None:
+        if self.model is None or self._control is None:
             return
         if self.mode != "running":
             if not (self.mode == "idle" and self._values["autostart"] and self._begin()[0]):
                 return
-        assert self._safety is not None
-        state = self._fresh_state()
-        if state is None:
-            if not self.watchdog_active:
-                self.get_logger().warning(
-                    f"robot state older than {self._values['state_timeout']} s: commanding zero"
-                )
-            self.watchdog_active = True
-            self._publish_zero()
-            return
-        self.watchdog_active = False
-        if not math.isfinite(float(state.dot(state))):  # NaN/inf in any component
-            self.nonfinite_count += 1
-            self.get_logger().error("robot state has NaN/inf: commanding zero",
-                                    throttle_duration_sec=1.0)
-            self._publish_zero()
-            return
-        # The nominal period, unless the timer stalled (then the elapsed time, at most 3
-        # periods): a steady dt also lets a DMP reuse its discretised transition.
-        elapsed = self.period if self._last_tick is None else now - self._last_tick
-        dt = self.period if elapsed < 1.5 * self.period else min(elapsed, 3.0 * self.period)
-        self._last_tick = now
-        result = self.model.step(state, dt)
-        velocity = result.velocity
-        if not self.model.state_feedback:  # close the loop around the reference trajectory
-            if self._quaternion is not None:  # q and −q are one orientation: take the near one
-                q = self._quaternion
-                if float(state[q].dot(result.position[q])) < 0.0:
-                    state = state.copy()
-                    state[q] *= -1.0
-            velocity = velocity + self._tracking_gain * (result.position - state)
-        command = self._safety.filter(state, velocity, dt)
-        reference = np.asarray(result.position, dtype=np.float64)
-        if self._safety.rejected_nonfinite or not math.isfinite(float(reference.dot(reference))):
-            self.nonfinite_count += 1
-            self.get_logger().error("model produced NaN/inf: commanding zero",
-                                    throttle_duration_sec=1.0)
-            self._publish_zero()
-            return
+        output = self._control.tick(self._sample(), now)
+        self._report(output)
         computed = time.perf_counter()
-        if result.done:
+        if output.status == "done":
             self.mode = "done"
             self._publish_zero()
             self._done_publisher.publish(Bool(data=True))
             self.get_logger().info("motion done: goal reached")
+        elif output.status != "moving":
+            self._publish_zero()
         else:
-            self._publish(state, reference, command)
+            assert output.state is not None and output.reference is not None
+            self._publish(output.state, output.reference, output.command)
         finished = time.perf_counter()
         self._statistics.add(now, computed - started, finished - started,
-                             now + (finished - started) - self._state_received_at)
+                             now + (finished - started) - self._state_received_at,
+                             output.delay, output.speed)
+
+    def _report(self, output: ControlOutput) -> None:
+        """Log each change between moving and holding zero (with the reason), count NaN/inf."""
+        status = output.status
+        if status in ("moving", "done"):
+            if self.watchdog_active:
+                self.get_logger().info("moving again")
+            self.watchdog_active, self.hold_reason = False, ""
+            return
+        if "NaN/inf" in output.reason:
+            self.nonfinite_count += 1
+        reason = output.reason
+        if status == "stale" and self._state_problem:
+            reason = self._state_problem  # a malformed message, not a timing problem
+        if not self.watchdog_active or status != self._hold_status:
+            self.get_logger().warning(f"{reason}: commanding zero")
+        elif "NaN/inf" in reason or status == "error":
+            self.get_logger().error(f"{reason}: commanding zero", throttle_duration_sec=1.0)
+        self.watchdog_active, self.hold_reason, self._hold_status = True, reason, status
 
     # ------------------------------------------------------------------ outputs
 
     def _publish_zero(self) -> None:
+        """Zero velocity on every velocity-type output; position-type outputs hold the last
+        good state. Never reads the state, never raises."""
         if self.model is None:
             return
-        zero = self._safety.stop() if self._safety is not None else np.zeros(self.model.n_dims)
-        state = self._fresh_state()
-        reference = state if state is not None and np.isfinite(state).all() else None
-        self._publish(reference, reference, zero, velocity_only=reference is None)
+        try:
+            if self._control is not None:
+                zero = self._control.stop(time.monotonic())
+                hold = self._control.last_state
+            else:
+                zero, hold = np.zeros(self.model.n_dims), None
+            self._publish(hold, hold, zero, velocity_only=hold is None)
+        except Exception as err:  # a zero that cannot be sent must not end the node
+            self.get_logger().error(f"could not publish zero: {type(err).__name__}: {err}",
+                                    throttle_duration_sec=1.0)
 
     def _publish(
         self,
@@ -604,9 +732,12 @@ class GeneratorNode(Node):
         command vector, s), whole tick with publishing p50/p99 (s)."""
         p50, p99, worst = self._statistics.percentiles()
         total_p50, total_p99, _ = self._statistics.percentiles("totals")
+        delay_p50, delay_p99, _ = self._statistics.percentiles("delays")
+        speeds = self._statistics.speeds
         return {"achieved_rate_hz": self._statistics.achieved_rate(), "tick_p50_s": p50,
                 "tick_p99_s": p99, "tick_max_s": worst, "tick_total_p50_s": total_p50,
-                "tick_total_p99_s": total_p99}
+                "tick_total_p99_s": total_p99, "delay_p50_s": delay_p50,
+                "delay_p99_s": delay_p99, "speed_factor": speeds[-1] if speeds else 1.0}
 
     def _publish_diagnostics(self) -> None:
         stats = self.statistics()
@@ -615,7 +746,7 @@ class GeneratorNode(Node):
         if self.nonfinite_count:
             status.level, status.message = DiagnosticStatus.ERROR, "NaN/inf rejected"
         elif self.watchdog_active:
-            status.level, status.message = DiagnosticStatus.WARN, "robot state stale"
+            status.level, status.message = DiagnosticStatus.WARN, self.hold_reason
         else:
             status.level, status.message = DiagnosticStatus.OK, self.mode
         status.values = [
@@ -626,6 +757,10 @@ class GeneratorNode(Node):
             KeyValue(key="tick_max_us", value=f"{stats['tick_max_s'] * 1e6:.1f}"),
             KeyValue(key="tick_with_publish_p99_us",
                      value=f"{stats['tick_total_p99_s'] * 1e6:.1f}"),
+            KeyValue(key="delay_p50_ms", value=f"{stats['delay_p50_s'] * 1e3:.1f}"),
+            KeyValue(key="delay_p99_ms", value=f"{stats['delay_p99_s'] * 1e3:.1f}"),
+            KeyValue(key="speed_factor", value=f"{stats['speed_factor']:.2f}"),
+            KeyValue(key="failed_ticks", value=str(self.failed_ticks)),
             KeyValue(key="model", value=type(self.model).__name__ if self.model else "none"),
             KeyValue(key="nonfinite_rejected", value=str(self.nonfinite_count)),
         ]
