@@ -1,23 +1,63 @@
 """Simulated robot: a kinematic stand-in, so everything runs without hardware.
 
-``mode: joint`` integrates ``std_msgs/Float64MultiArray`` velocity commands (one value per
-joint of ``joint_names``, like a ros2_control forward velocity controller) and publishes
-``sensor_msgs/JointState`` on ``state_topic``. ``mode: pose`` integrates
-``geometry_msgs/TwistStamped`` commands (linear m/s and angular rad/s in the base frame,
-like MoveIt Servo's output) and publishes ``geometry_msgs/PoseStamped``:
-``p ← p + v dt``, ``q ← exp(ω dt / 2) ⊗ q``.
+It behaves like real hardware where that matters for testing a controller's safety: it
+stops by itself when commands stop coming, it moves by the time that really passed (a
+starved process shows up as late state, not as a slower robot), and both the commands and
+the state can be delayed.
 
-``command_interface: position`` takes position commands instead (Float64MultiArray
-positions in joint mode, like a forward position controller; PoseStamped targets in pose
-mode, like a Cartesian pose controller) and moves towards them within the velocity limits.
-Like a real velocity controller it holds the last command until a new one arrives.
-Optional: ``noise_std`` (white noise on the published state, units of the state),
-``latency`` (a command takes effect this many seconds after it arrived), position and
-velocity limits per joint.
+Interfaces (shapes, units)
+--------------------------
+``mode: joint``, ``command_interface: velocity``
+    ``std_msgs/Float64MultiArray`` in: J joint velocities (rad/s or m/s), in the order of
+    ``joint_names``, like a ros2_control forward velocity controller. ``sensor_msgs/JointState``
+    out: positions (J,) and the velocities (J,) the joints have when measured (clipped to
+    ``velocity_limits``, 0 at a position limit they push against, 0 after a timeout).
+``mode: joint``, ``command_interface: position``
+    Float64MultiArray positions (J,) in, like a forward position controller; the joints move
+    towards them within ``velocity_limits``; JointState velocities are the mean over a step.
+``mode: pose``, ``command_interface: velocity``
+    ``geometry_msgs/TwistStamped`` in (linear m/s, angular rad/s, base frame, like MoveIt
+    Servo's output), ``geometry_msgs/PoseStamped`` out (x y z m, unit quaternion qx qy qz qw):
+    ``p ← p + v t``, ``q ← exp(ω t / 2) ⊗ q`` (exact for a twist held for ``t`` s).
+``mode: pose``, ``command_interface: position``
+    PoseStamped targets in (like a Cartesian pose controller); the pose jumps to the target.
+
+Timing
+------
+Each step (every ``1 / rate_hz`` s, on the node's timer) integrates the time that really
+elapsed since the previous step on a monotonic clock (``time.monotonic``), so the distance
+travelled does not depend on the step rate or on a starved process. A gap longer than
+:data:`MAX_STEP_S` (1 s: a suspended or debugged process) is integrated for its last 1 s
+only (the robot counts as frozen before; logged). A command that takes effect inside the
+interval applies from its effect time: the previous command is integrated up to it, the new
+one from it (piecewise constant). Header stamps are the node clock (ROS time) at the step.
+
+Parameters that model the hardware
+----------------------------------
+``latency`` (s, command / actuation latency)
+    A command takes effect this long after it arrived (in arrival order).
+``command_timeout`` (s, like ``cmd_vel_timeout`` of ros2_controllers' diff_drive_controller)
+    Velocity interface: when no valid command (malformed ones are ignored and do not count)
+    took effect for longer than this, the velocity becomes zero until the next one takes
+    effect (logged once on entering and once on leaving that state); it counts from the
+    command's effect time, so it also cuts in within one step. ``0.0`` holds the last
+    command forever, like a plain forward velocity controller. The position interface
+    holds its position anyway, so the timeout does not apply to it.
+``state_latency`` (s, measurement / network latency)
+    Each state is stamped with the time it was measured and published this long later
+    (a slow network or driver between the robot and the controller).
+``noise_std`` (units of the state)
+    White noise on the published state, never on the true state.
+``position_lower``, ``position_upper``, ``velocity_limits`` (joint mode)
+    Joint limits the robot never exceeds, whatever it is commanded.
+
+``latency``, ``command_timeout``, ``state_latency`` and ``noise_std`` can be changed at run
+time (``ros2 param set``); out-of-range values are refused with a reason.
 """
 
 from __future__ import annotations
 
+import time
 from collections import deque
 from typing import Any
 
@@ -25,6 +65,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -35,6 +76,9 @@ from lfd_ros.nodes.qos import COMMAND_QOS
 
 STRINGS = Parameter.Type.STRING_ARRAY
 DOUBLES = Parameter.Type.DOUBLE_ARRAY
+
+#: Longest interval one step integrates, s; the rest of a longer gap is dropped.
+MAX_STEP_S = 1.0
 
 SPECS = (
     Spec("mode", "joint", "joint (Float64MultiArray in, JointState out) | pose (TwistStamped "
@@ -58,8 +102,15 @@ SPECS = (
     Spec("frame_id", "base_link", "pose mode: frame of the published pose", read_only=True),
     Spec("rate_hz", 200.0, "integration and publishing rate, Hz", read_only=True,
          check=in_range(0.0, 5000.0, low_open=True)),
-    Spec("noise_std", 0.0, "white noise on the published state", check=in_range(0.0, 1e3)),
-    Spec("latency", 0.0, "seconds before a command takes effect", check=in_range(0.0, 10.0)),
+    Spec("noise_std", 0.0, "white noise on the published state (units of the state)",
+         check=in_range(0.0, 1e3)),
+    Spec("latency", 0.0, "command (actuation) latency: seconds from a command's arrival to "
+         "its effect", check=in_range(0.0, 10.0)),
+    Spec("command_timeout", 0.5, "velocity interface: seconds without a new command (from "
+         "its effect) after which the velocity is zero; 0 = hold the last command forever",
+         check=in_range(0.0, 60.0)),
+    Spec("state_latency", 0.0, "state latency: seconds from measuring a state (its stamp) "
+         "to publishing it", check=in_range(0.0, 10.0)),
 )
 
 
@@ -71,6 +122,7 @@ class SimRobotNode(Node):
         values = declare(self, SPECS, _validate)
         self._values = values
         self.mode = values["mode"]
+        self.interface = values["command_interface"]
         self.joint_names = tuple(values["joint_names"])
         size = len(self.joint_names) if self.mode == "joint" else 7
         initial = np.asarray(values["initial_positions"], dtype=np.float64)
@@ -78,52 +130,68 @@ class SimRobotNode(Node):
             initial = np.zeros(size) if self.mode == "joint" else np.array([0, 0, 0, 0, 0, 0, 1.0])
         #: Current true state: joint positions (J,) or pose (7,).
         self.state = initial.copy()
+        #: Velocity the robot has now: joint velocities (J,) or twist (6,).
         self.velocity = np.zeros(len(self.joint_names) if self.mode == "joint" else 6)
+        #: The command in effect (velocity or position target), None before the first.
+        self.command: np.ndarray | None = None
+        #: Velocity interface: True while the command has timed out (velocity zero).
+        self.command_timed_out = False
         self.commands_received = 0
-        self._pending: deque[tuple[float, np.ndarray]] = deque()
-        self.interface = values["command_interface"]
-        self.target: np.ndarray | None = None
+        self._effect_time = -np.inf  # monotonic s at which ``command`` took effect
+        self._pending: deque[tuple[float, np.ndarray]] = deque()  # (effect time, command)
+        self._outbox: deque[tuple[float, Any]] = deque()  # (measured at, message)
         self._rng = np.random.default_rng()
         self._dt = 1.0 / float(values["rate_hz"])
         self._lower = _bounds(values["position_lower"], size, -np.inf)
         self._upper = _bounds(values["position_upper"], size, np.inf)
         self._vmax = _bounds(values["velocity_limits"], size, np.inf)
-        if self.mode == "joint":
-            self.create_subscription(Float64MultiArray, values["command_topic"],
-                                     self._on_joint_command, COMMAND_QOS)
-            self._publisher = self.create_publisher(JointState, values["state_topic"], 10)
-        elif self.interface == "position":
-            self.create_subscription(PoseStamped, values["command_topic"],
-                                     self._on_pose_target, COMMAND_QOS)
-            self._publisher = self.create_publisher(PoseStamped, values["state_topic"], 10)
-        else:
-            self.create_subscription(TwistStamped, values["command_topic"],
-                                     self._on_twist, COMMAND_QOS)
-            self._publisher = self.create_publisher(PoseStamped, values["state_topic"], 10)
+        self._publisher = self.create_publisher(
+            JointState if self.mode == "joint" else PoseStamped, values["state_topic"], 10)
+        self._subscribe(values["command_topic"])
+        self._last_step = time.monotonic()
         self.create_timer(self._dt, self._step)
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+    @property
+    def target(self) -> np.ndarray | None:
+        """Position interface: the target in effect (None before the first)."""
+        return self.command if self.interface == "position" else None
 
-    def _queue(self, velocity: np.ndarray) -> None:
+    def _subscribe(self, topic: str) -> None:
+        """The command subscription of this mode and interface."""
+        if self.mode == "joint":
+            self.create_subscription(Float64MultiArray, topic, self._on_joint_command,
+                                     COMMAND_QOS)
+        elif self.interface == "position":
+            self.create_subscription(PoseStamped, topic, self._on_pose_target, COMMAND_QOS)
+        else:
+            self.create_subscription(TwistStamped, topic, self._on_twist, COMMAND_QOS)
+
+    # Commands in ------------------------------------------------------------------------
+
+    def _queue(self, command: np.ndarray) -> None:
+        """Queue a valid command to take effect ``latency`` s from now (in arrival order)."""
         self.commands_received += 1
-        self._pending.append((self._now() + self.get_parameter("latency").value, velocity))
+        effect = time.monotonic() + self.get_parameter("latency").value
+        if self._pending:  # a latency lowered at run time does not reorder commands
+            effect = max(effect, self._pending[-1][0])
+        self._pending.append((effect, command))
 
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
-        velocity = np.asarray(msg.data, dtype=np.float64)
-        if velocity.shape != (len(self.joint_names),) or not np.isfinite(velocity).all():
+        command = np.asarray(msg.data, dtype=np.float64)
+        if command.shape != (len(self.joint_names),) or not np.isfinite(command).all():
             self.get_logger().error(
                 f"command ignored: needs {len(self.joint_names)} finite values "
-                f"({', '.join(self.joint_names)}), got {velocity.tolist()}",
+                f"({', '.join(self.joint_names)}), got {command.tolist()}",
                 throttle_duration_sec=1.0,
             )
             return
-        self._queue(velocity)
+        self._queue(command)
 
     def _on_pose_target(self, msg: PoseStamped) -> None:
         target = conv.pose_to_array(msg.pose)
-        if not np.isfinite(target).all():
-            self.get_logger().error("pose target ignored: NaN/inf", throttle_duration_sec=1.0)
+        if not np.isfinite(target).all() or not np.linalg.norm(target[3:]) > 0:
+            self.get_logger().error("pose target ignored: NaN/inf or zero quaternion",
+                                    throttle_duration_sec=1.0)
             return
         target[3:] = quaternion.normalize(target[3:])
         self._queue(target)
@@ -136,47 +204,135 @@ class SimRobotNode(Node):
             return
         self._queue(velocity)
 
-    def _step(self) -> None:
-        now = self._now()
-        while self._pending and self._pending[0][0] <= now:
-            if self.interface == "position":
-                self.target = self._pending.popleft()[1]
-            else:
-                self.velocity = self._pending.popleft()[1]
-        if self.interface == "position":
-            if self.target is not None:
-                if self.mode == "joint":  # track the target within the velocity limits
-                    self.velocity = np.clip((self.target - self.state) / self._dt,
-                                            -self._vmax, self._vmax)
-                    self.state = np.clip(self.state + self.velocity * self._dt,
-                                         self._lower, self._upper)
-                else:
-                    self.state = self.target.copy()
-        elif self.mode == "joint":
-            velocity = np.clip(self.velocity, -self._vmax, self._vmax)
-            self.state = np.clip(self.state + velocity * self._dt, self._lower, self._upper)
-        else:
-            self.state[:3] += self.velocity[:3] * self._dt
-            turn = quaternion.exp(0.5 * self.velocity[3:] * self._dt)
-            self.state[3:] = quaternion.normalize(quaternion.multiply(turn, self.state[3:]))
-        self._publish()
+    # One step ---------------------------------------------------------------------------
 
-    def _publish(self) -> None:
+    def _step(self) -> None:
+        """Integrate the elapsed time, then measure the state and publish what is due."""
+        now = time.monotonic()
+        stamp = self.get_clock().now()
+        start = self._interval_start(now)
+        before = self.state.copy()
+        self._integrate(start, now)
+        self._last_step = now
+        self._update_timeout(now)
+        self.velocity = self._reported_velocity(before, now - start)
+        self._measure(now, stamp)
+        self._publish_due(now)
+
+    def _interval_start(self, now: float) -> float:
+        """Start of the interval this step integrates: the previous step, or at most
+        :data:`MAX_STEP_S` before ``now``."""
+        elapsed = now - self._last_step
+        if elapsed <= MAX_STEP_S:
+            return self._last_step
+        self.get_logger().warning(
+            f"{elapsed:.2f} s since the previous step: integrating the last {MAX_STEP_S} s "
+            "only", throttle_duration_sec=1.0)
+        return now - MAX_STEP_S
+
+    def _integrate(self, start: float, end: float) -> None:
+        """Move from ``start`` to ``end`` (monotonic s), switching commands at the effect
+        time of each one that takes effect in between (earlier ones apply at ``start``)."""
+        t = start
+        while self._pending and self._pending[0][0] <= end:
+            effect, command = self._pending.popleft()
+            switch = max(effect, t)
+            self._advance(t, switch)
+            self.command, self._effect_time, t = command, effect, switch
+        self._advance(t, end)
+
+    def _advance(self, start: float, end: float) -> None:
+        """Apply the command in effect from ``start`` to ``end`` (monotonic s)."""
+        if self.command is None or end <= start:
+            return
+        if self.interface == "position":
+            self._track(end - start)
+        else:
+            self._move(self._active_time(start, end))
+
+    def _active_time(self, start: float, end: float) -> float:
+        """Seconds of ``[start, end]`` before the velocity command times out."""
+        timeout = self.get_parameter("command_timeout").value
+        if timeout <= 0:
+            return end - start
+        return max(0.0, min(end, self._effect_time + timeout) - start)
+
+    def _move(self, duration: float) -> None:
+        """Velocity interface: hold the velocity command for ``duration`` s."""
+        if duration <= 0 or self.command is None:
+            return
+        if self.mode == "joint":
+            velocity = np.clip(self.command, -self._vmax, self._vmax)
+            self.state = np.clip(self.state + velocity * duration, self._lower, self._upper)
+        else:
+            self.state[:3] += self.command[:3] * duration
+            turn = quaternion.exp(0.5 * self.command[3:] * duration)
+            self.state[3:] = quaternion.normalize(quaternion.multiply(turn, self.state[3:]))
+
+    def _track(self, duration: float) -> None:
+        """Position interface: move towards the target for ``duration`` s (joints within
+        their velocity limits; a pose jumps to it)."""
+        if self.command is None:
+            return
+        if self.mode == "joint":
+            reach = self._vmax * duration
+            step = np.clip(self.command - self.state, -reach, reach)
+            self.state = np.clip(self.state + step, self._lower, self._upper)
+        else:
+            self.state = self.command.copy()
+
+    def _update_timeout(self, now: float) -> None:
+        """Velocity interface: enter or leave the timed-out state, logging each change."""
+        timeout = self.get_parameter("command_timeout").value
+        timed_out = (self.interface == "velocity" and self.command is not None
+                     and timeout > 0 and now >= self._effect_time + timeout)
+        if timed_out and not self.command_timed_out:
+            self.get_logger().warning(
+                f"no command for {timeout} s (command_timeout): velocity zero")
+        elif self.command_timed_out and not timed_out:
+            self.get_logger().info("commands again: velocity command in effect")
+        self.command_timed_out = timed_out
+
+    def _reported_velocity(self, before: np.ndarray, elapsed: float) -> np.ndarray:
+        """The velocity the robot has now: the (limited) velocity command, or zero after a
+        timeout; the position interface reports the mean over the step (joint mode)."""
+        if self.interface == "position":
+            if self.mode == "pose" or elapsed <= 0:
+                return self.velocity
+            return (self.state - before) / elapsed
+        if self.command is None or self.command_timed_out:
+            return np.zeros_like(self.velocity)
+        if self.mode == "pose":
+            return self.command.copy()
+        velocity = np.clip(self.command, -self._vmax, self._vmax)
+        blocked = ((self.state >= self._upper) & (velocity > 0)) | (
+            (self.state <= self._lower) & (velocity < 0))
+        return np.where(blocked, 0.0, velocity)
+
+    # State out --------------------------------------------------------------------------
+
+    def _measure(self, now: float, stamp: Time) -> None:
+        """Measure the state (plus noise), stamp it and queue it for publishing."""
         noise_std = self.get_parameter("noise_std").value
         measured = self.state + (self._rng.normal(0.0, noise_std, self.state.shape)
                                  if noise_std > 0 else 0.0)
-        stamp = self.get_clock().now().to_msg()
         if self.mode == "joint":
             msg = JointState(name=list(self.joint_names))
-            msg.header.stamp = stamp
+            msg.header.stamp = stamp.to_msg()
             msg.position = conv.float64_sequence(measured)
             msg.velocity = conv.float64_sequence(self.velocity)
         else:
             msg = PoseStamped()
-            msg.header.stamp, msg.header.frame_id = stamp, self._values["frame_id"]
+            msg.header.stamp, msg.header.frame_id = stamp.to_msg(), self._values["frame_id"]
             measured[3:] = quaternion.normalize(measured[3:])
             conv.fill_pose(msg.pose, measured)
-        self._publisher.publish(msg)
+        self._outbox.append((now, msg))
+
+    def _publish_due(self, now: float) -> None:
+        """Publish every queued state measured at least ``state_latency`` s ago."""
+        latency = self.get_parameter("state_latency").value
+        while self._outbox and self._outbox[0][0] + latency <= now:
+            self._publisher.publish(self._outbox.popleft()[1])
 
 
 def _bounds(values: list[float], size: int, default: float) -> np.ndarray:

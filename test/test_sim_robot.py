@@ -1,0 +1,296 @@
+"""sim_robot behaves like hardware where safety tests need it: it stops by itself when
+commands stop (command_timeout), moves by the time that really elapsed (a starved process
+shows up as late state), publishes its state late (state_latency), and refuses bad values.
+
+Timing is only asserted within generous bounds (CI shares 2 cores); distances that follow
+from the piecewise integration exactly are asserted to 1 %.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from lfd_ros.nodes.harness import RosHarness
+from lfd_ros.nodes.sim_robot import SimRobotNode
+
+P = Parameter
+VELOCITY_TOPIC = "/forward_velocity_controller/commands"
+TWIST_TOPIC = "/servo_node/delta_twist_cmds"
+TARGET_TOPIC = "/target_pose"
+POSE_TOPIC = "/end_effector/pose"
+
+
+class Arrivals:
+    """The messages of one topic, with their arrival time (s, ROS time) and, optionally,
+    a value of the true state read at arrival."""
+
+    def __init__(self, ros: RosHarness, kind: Any, topic: str,
+                 truth: Callable[[], float] | None = None) -> None:
+        self.node = ros.node(f"arrivals_{abs(hash(topic)) % 10**8}")
+        self.messages: list[Any] = []
+        self.times: list[float] = []
+        self.truths: list[float] = []
+        self._truth = truth
+        self.node.create_subscription(kind, topic, self._on_message, 50)
+
+    def _on_message(self, msg: Any) -> None:
+        self.times.append(self.node.get_clock().now().nanoseconds * 1e-9)
+        self.truths.append(self._truth() if self._truth else np.nan)
+        self.messages.append(msg)
+
+    def stamps(self) -> np.ndarray:
+        """Header stamps, s."""
+        return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                         for m in self.messages])
+
+
+def joint_sim(ros: RosHarness, *parameters: Parameter) -> SimRobotNode:
+    """A one-joint sim robot (joint ``a``, velocity interface unless overridden)."""
+    return ros.add(SimRobotNode, parameter_overrides=[P("joint_names", value=["a"]),
+                                                      *parameters])
+
+
+def pose_sim(ros: RosHarness, *parameters: Parameter) -> SimRobotNode:
+    """A pose sim robot taking TwistStamped commands (unless overridden)."""
+    return ros.add(SimRobotNode, parameter_overrides=[
+        P("mode", value="pose"), P("command_topic", value=TWIST_TOPIC),
+        P("state_topic", value=POSE_TOPIC), *parameters])
+
+
+def commander(ros: RosHarness, kind: Any, topic: str) -> Any:
+    """A command publisher, matched with the sim's subscription."""
+    publisher = ros.node(f"commander_{abs(hash(topic)) % 10**8}").create_publisher(
+        kind, topic, 10)
+    assert ros.wait_for_subscribers(publisher)
+    return publisher
+
+
+def twist(linear_x: float, angular_z: float = 0.0) -> TwistStamped:
+    msg = TwistStamped()
+    msg.twist.linear.x, msg.twist.angular.z = linear_x, angular_z
+    return msg
+
+
+# (a) command timeout --------------------------------------------------------------------
+
+
+def test_a_single_command_stops_by_itself_after_the_command_timeout(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.4))
+    states = Arrivals(ros, JointState, "/joint_states")
+    commands = commander(ros, Float64MultiArray, VELOCITY_TOPIC)
+    commands.publish(Float64MultiArray(data=[0.2]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)
+    stopped = sim.state.copy()
+    assert stopped[0] == pytest.approx(0.2 * 0.4, rel=0.01)  # v × timeout, from its effect
+    count = len(states.messages)
+    ros.spin_for(0.5)
+    np.testing.assert_array_equal(sim.state, stopped)  # the state stops changing
+    assert len(states.messages) > count  # while the robot keeps publishing it
+    assert any(m.velocity[0] == pytest.approx(0.2) for m in states.messages[:count])
+    assert states.messages[-1].velocity[0] == 0.0
+    np.testing.assert_allclose(states.messages[-1].position, stopped)
+
+    commands.publish(Float64MultiArray(data=[-0.2]))  # a new command: moving again
+    assert ros.spin_until(lambda: sim.state[0] < stopped[0], 30)
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)
+    assert sim.state[0] == pytest.approx(0.0, abs=0.01 * 0.08)
+
+
+def test_a_command_timeout_zero_holds_the_last_command(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.0))
+    states = Arrivals(ros, JointState, "/joint_states")
+    commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(Float64MultiArray(data=[0.2]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    ros.spin_for(1.0)  # well past the default timeout of 0.5 s
+    moved = sim.state[0]
+    assert moved >= 0.2 * 1.0 - 1e-9 and not sim.command_timed_out
+    assert ros.spin_until(lambda: sim.state[0] > moved, 30)  # still moving
+    assert states.messages[-1].velocity[0] == pytest.approx(0.2)
+
+
+def test_a_command_timeout_changed_at_run_time_takes_effect(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.0))
+    commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(Float64MultiArray(data=[0.2]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    ros.spin_for(0.5)
+    assert sim.set_parameters([P("command_timeout", value=0.2)])[0].successful
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)  # the command is older
+    stopped = sim.state.copy()
+    ros.spin_for(0.3)
+    np.testing.assert_array_equal(sim.state, stopped)
+
+
+def test_a_malformed_commands_are_ignored_and_do_not_refresh_the_timeout(
+    ros: RosHarness,
+) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.4))
+    commands = commander(ros, Float64MultiArray, VELOCITY_TOPIC)
+    commands.publish(Float64MultiArray(data=[0.2]))
+    assert ros.spin_until(lambda: sim.commands_received == 1, 30)
+
+    def keep_sending_bad_ones() -> bool:
+        commands.publish(Float64MultiArray(data=[float("nan")]))
+        commands.publish(Float64MultiArray(data=[0.1, 0.1]))  # wrong length
+        return sim.command_timed_out
+
+    assert ros.spin_until(keep_sending_bad_ones, 30)
+    assert sim.commands_received == 1
+    assert sim.state[0] == pytest.approx(0.2 * 0.4, rel=0.01)
+
+
+# (b) integration over the elapsed time --------------------------------------------------
+
+
+def test_b_a_starved_process_shows_the_elapsed_motion_at_once(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.0))
+    commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(Float64MultiArray(data=[0.1]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    ros.spin_for(0.1)
+    before, frozen_at = sim.state[0], time.monotonic()
+    time.sleep(0.5)  # the executor does not spin: no step runs
+    assert ros.spin_until(lambda: sim.state[0] != before, 30)
+    elapsed = time.monotonic() - frozen_at
+    jump = sim.state[0] - before
+    # The first step after the freeze integrates all of it (v·0.5 s), not one v·dt (v·5 ms).
+    assert 0.1 * 0.5 - 1e-9 <= jump <= 0.1 * (elapsed + 0.2)
+
+
+def test_b_the_timeout_cuts_in_within_a_long_step(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.2))
+    commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(Float64MultiArray(data=[0.1]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    time.sleep(0.6)  # one step spans the timeout (and stays under the 1 s cap)
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)
+    assert sim.state[0] == pytest.approx(0.1 * 0.2, rel=0.01)
+
+
+def test_b_the_distance_follows_the_stamps_between_published_states(ros: RosHarness) -> None:
+    sim = joint_sim(ros, P("command_timeout", value=0.0), P("rate_hz", value=50.0))
+    states = Arrivals(ros, JointState, "/joint_states")
+    assert ros.spin_until(lambda: states.messages, 30)  # the recorder is receiving
+    commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(Float64MultiArray(data=[0.1]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    ros.spin_for(0.2)
+    time.sleep(0.3)  # one late step among normal ones
+    count = len(states.messages)
+    assert ros.spin_until(lambda: len(states.messages) > count + 10, 30)
+    positions = np.array([m.position[0] for m in states.messages])
+    moving = moving_after_the_first(positions)
+    stamps = states.stamps()[moving]
+    assert np.diff(stamps).max() > 0.25  # the late step is in the data
+    speed = np.diff(positions[moving]) / np.diff(stamps)
+    np.testing.assert_allclose(speed, 0.1, rtol=0.05)
+
+
+def moving_after_the_first(positions: np.ndarray) -> np.ndarray:
+    """Mask of the samples with a positive position but the first (which may have started
+    moving within its step)."""
+    moving = positions > 0.0
+    moving[np.argmax(moving)] = False
+    return moving
+
+
+# (c) state latency ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mode", ["joint", "pose"])
+def test_c_states_are_published_state_latency_after_their_stamp(
+    ros: RosHarness, mode: str
+) -> None:
+    latency, speed = 0.3, 0.5
+    settings = (P("command_timeout", value=0.0), P("state_latency", value=latency))
+    if mode == "joint":
+        sim = joint_sim(ros, *settings)
+        states = Arrivals(ros, JointState, "/joint_states", truth=lambda: sim.state[0])
+        commander(ros, Float64MultiArray, VELOCITY_TOPIC).publish(
+            Float64MultiArray(data=[speed]))
+    else:
+        sim = pose_sim(ros, *settings)
+        states = Arrivals(ros, PoseStamped, POSE_TOPIC, truth=lambda: sim.state[0])
+        commander(ros, TwistStamped, TWIST_TOPIC).publish(twist(speed))
+    assert ros.spin_until(lambda: len(states.messages) > 10 and position(
+        states.messages[-1]) > 0.0, 30)
+    ros.spin_for(0.5)
+    lag = np.array(states.times) - states.stamps()
+    assert lag.min() >= 0.8 * latency and np.median(lag) < latency + 1.0
+    positions = np.array([position(m) for m in states.messages])
+    moving = moving_after_the_first(positions)
+    # The published values are those measured at the stamp: speed × stamp difference...
+    rate = np.diff(positions[moving]) / np.diff(states.stamps()[moving])
+    np.testing.assert_allclose(rate, speed, rtol=0.05)
+    # ...and the robot was already further when they arrived.
+    behind = np.array(states.truths)[moving] - positions[moving]
+    assert behind.min() >= 0.8 * speed * latency
+
+
+def position(msg: Any) -> float:
+    """Joint ``a`` of a JointState, x of a PoseStamped."""
+    return msg.position[0] if isinstance(msg, JointState) else msg.pose.position.x
+
+
+# (d) pose mode --------------------------------------------------------------------------
+
+
+def test_d_pose_robot_stops_after_the_command_timeout(ros: RosHarness) -> None:
+    sim = pose_sim(ros, P("command_timeout", value=0.3))
+    states = Arrivals(ros, PoseStamped, POSE_TOPIC)
+    commander(ros, TwistStamped, TWIST_TOPIC).publish(twist(0.2, angular_z=0.5))
+    assert ros.spin_until(lambda: sim.state[0] > 0.0, 30)
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)
+    stopped = sim.state.copy()
+    angle = 0.5 * 0.3  # rad about z
+    np.testing.assert_allclose(stopped, [0.2 * 0.3, 0, 0, 0, 0, np.sin(angle / 2),
+                                         np.cos(angle / 2)], rtol=0.01, atol=1e-9)
+    np.testing.assert_array_equal(sim.velocity, np.zeros(6))
+    count = len(states.messages)
+    ros.spin_for(0.5)
+    np.testing.assert_array_equal(sim.state, stopped)
+    assert len(states.messages) > count
+    assert states.messages[-1].pose.position.x == pytest.approx(stopped[0])
+
+
+def test_d_a_position_interface_holds_its_target_without_commands(ros: RosHarness) -> None:
+    sim = pose_sim(ros, P("command_interface", value="position"),
+                   P("command_topic", value=TARGET_TOPIC), P("command_timeout", value=0.2))
+    target = PoseStamped()
+    target.pose.position.x, target.pose.orientation.w = 0.3, 1.0
+    commander(ros, PoseStamped, TARGET_TOPIC).publish(target)
+    assert ros.spin_until(lambda: sim.state[0] == pytest.approx(0.3), 30)
+    ros.spin_for(0.5)
+    np.testing.assert_allclose(sim.state, [0.3, 0, 0, 0, 0, 0, 1.0])
+    assert not sim.command_timed_out
+
+
+# (e) validation -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "reason"),
+    [("command_timeout", -0.1, "command_timeout must be in [0.0, 60.0]"),
+     ("command_timeout", 61.0, "command_timeout must be in [0.0, 60.0]"),
+     ("state_latency", -0.5, "state_latency must be in [0.0, 10.0]"),
+     ("state_latency", 11.0, "state_latency must be in [0.0, 10.0]"),
+     ("latency", -1.0, "latency must be in [0.0, 10.0]")],
+)
+def test_e_invalid_values_are_refused_with_a_reason(
+    ros: RosHarness, name: str, value: float, reason: str
+) -> None:
+    sim = joint_sim(ros)
+    previous = sim.get_parameter(name).value
+    result = sim.set_parameters([P(name, value=value)])[0]
+    assert not result.successful and reason in result.reason
+    assert sim.get_parameter(name).value == previous
+    assert sim.set_parameters([P(name, value=0.25)])[0].successful  # a valid one is taken
+    with pytest.raises(ValueError, match=re.escape(f"parameter {reason}, got {value}")):
+        ros.add(SimRobotNode, "sim_robot_refused", parameter_overrides=[P(name, value=value)])
