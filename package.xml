@@ -11,16 +11,22 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- generator state_source tf; imported only then -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
+  <!-- figures of lfd demo (lfd_ros.plotting) -->
+  <exec_depend>python3-matplotlib</exec_depend>
 
+  <!-- lfd_ros.nodes.harness (the tests' pytest plugin) imports it -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -30,7 +30,15 @@ setup(
         *tree("bags"),
     ],
     python_requires=">=3.10",
-    install_requires=["numpy>=1.24", "scipy>=1.10", "rosbags>=0.11,<0.12"],
+    # Everything `lfd` and the node executables import, except ROS 2 itself (the "ros" extra
+    # below, or a sourced ROS Jazzy). requirements.txt lists the same; test_packaging checks
+    # both against the imports of lfd_ros/.
+    install_requires=[
+        "numpy>=1.24",
+        "scipy>=1.10",
+        "rosbags>=0.11,<0.12",
+        "matplotlib>=3.7",  # lfd demo's figure (lfd_ros.plotting)
+    ],
     extras_require={
         # Only for a plain venv: under a sourced ROS Jazzy these come from the distribution.
         "ros": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],

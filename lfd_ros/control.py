@@ -170,11 +170,21 @@ class ControlStep:
         self.safety = safety
         self.settings = settings
         self.quaternion = quaternion
-        self.history = CommandHistory(
-            model.n_dims, settings.state_timeout + settings.actuation_delay + 4 * settings.period)
+        self.history = CommandHistory(model.n_dims, self._horizon(settings))
         self.last_tick: float | None = None
         #: Last good (finite) state, held as the position reference while stopped.
         self.last_state: FloatArray | None = None
+
+    @staticmethod
+    def _horizon(settings: ControlSettings) -> float:
+        """How far back the prediction may reach, s: the oldest usable sample plus the
+        actuation delay, with a few periods to spare."""
+        return settings.state_timeout + settings.actuation_delay + 4 * settings.period
+
+    def configure(self, settings: ControlSettings) -> None:
+        """New settings mid-run (gain, delays, timeout); the history is kept."""
+        self.settings = settings
+        self.history.horizon = self._horizon(settings)
 
     def swap(self, model: MotionModel, safety: SafetyFilter) -> None:
         """A new model (same dimensions) takes over: the command history and the last

@@ -345,7 +345,7 @@ class GeneratorNode(Node):
             safety = self._safety_for(tuple(control.model.names_))
             safety.reset(control.safety.last_command)
             control.swap(control.model, safety)
-            control.settings = self._control_settings()
+            control.configure(self._control_settings())
 
     # ------------------------------------------------------------------ inputs
 
