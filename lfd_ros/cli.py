@@ -148,8 +148,12 @@ def _command_fit(args: argparse.Namespace) -> int:
 def _command_demo(args: argparse.Namespace) -> int:
     from lfd_ros.nodes.demo import run_demo
 
-    outcomes = run_demo(Path(args.output))
-    return 0 if all(outcome.reached for outcome in outcomes) else 1
+    try:
+        outcomes = run_demo(Path(args.output))
+    except KeyboardInterrupt:
+        print("\nlfd demo: interrupted; every node stopped", file=sys.stderr, flush=True)
+        return 130
+    return 0 if outcomes and all(outcome.reached for outcome in outcomes) else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,10 +201,15 @@ def build_parser() -> argparse.ArgumentParser:
     fit.set_defaults(run=_command_fit)
 
     demo = commands.add_parser(
-        "demo", help="the main job: learner, generator and sim_robot on the bundled bags"
+        "demo", help="the main job: learner, generator and sim_robot on the bundled bags",
+        description="The main job: for each scenario, run the learner, the generator and "
+        "sim_robot as separate processes on the bundled bags, follow the fit and the motion, "
+        "print a summary, record the run to a bag and draw the planar run. Exits 0 when "
+        "every scenario reached its goal, 1 otherwise, 130 on Ctrl-C."
     )
     demo.add_argument("--output", default="output",
-                      help="folder for the recorded bag and the figure (default: output)")
+                      help="folder for the recorded bag, the figure and the node logs "
+                      "(default: output)")
     demo.set_defaults(run=_command_demo)
     return parser
 

@@ -1,56 +1,106 @@
 """``lfd demo``: the end-to-end main job on the bundled bags, with no robot.
 
-Two scenarios, each in one process on one executor: the learner fits a model from a
-bundled bag and publishes it, the generator runs it at a fixed rate, and sim_robot plays
-the robot, started away from every demonstration. The run is recorded to a bag, a summary
-is printed (fit time, time to converge, final error, achieved rate, tick time p50/p99), and
-a PNG shows demonstrations, the robot's path and the SEDS vector field.
+Each scenario runs its nodes as users run them beside a robot stack: the learner, the
+generator and sim_robot are separate processes (:mod:`lfd_ros.nodes.launch`), in a ROS
+domain of their own (:mod:`lfd_ros.nodes.domain`), each node's output in
+``output/demo_logs/<scenario>/<node>.log``. The learner fits a model from a bundled bag
+and publishes it, the generator runs it at 200 Hz, sim_robot plays the robot, started away
+from every demonstration.
+
+This process only observes, with one rclpy node (:class:`Observer`): it records the state
+and the commands, takes the learner's ``~/model`` and ``~/summary`` and the generator's
+``~/motion_done`` and ``/diagnostics``, and prints progress while the model is fitted and
+the robot moves. At the end it prints a summary (fit time, time to converge, final error,
+achieved rate, tick time p50/p99), writes the recording to a bag and draws a PNG of the
+demonstrations, the robot's path and the SEDS vector field.
 
 1. ``planar_seds``: SEDS on the C-shaped strokes, a pose robot driven by TwistStamped
    commands (as MoveIt Servo would be).
 2. ``arm_dmp``: a DMP on the 7-joint arm motions, a joint robot driven by a ros2_control
    style Float64MultiArray velocity command.
+
+Every wait has a timeout; a node that exits early is reported with its last lines; the
+nodes are stopped (SIGINT, SIGKILL after a grace period) whatever happens, Ctrl-C included.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from rclpy.parameter import Parameter
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Bool, Float64MultiArray, String
 
 from lfd_ros import bags, synthetic
 from lfd_ros import conversions as conv
+from lfd_ros.errors import LfdError
 from lfd_ros.example_bags import bundled_bags_dir
-from lfd_ros.nodes.deadline import DeadlineLoop
-from lfd_ros.nodes.generator import GeneratorNode
-from lfd_ros.nodes.harness import RosHarness
-from lfd_ros.nodes.learner import LearnerNode
-from lfd_ros.nodes.sim_robot import SimRobotNode
+from lfd_ros.models.base import MotionModel
+from lfd_ros.models.serialization import model_from_json
+from lfd_ros.nodes import learner
+from lfd_ros.nodes.domain import unique_domain_id
+from lfd_ros.nodes.launch import NodeProcess, stop_all
+from lfd_ros.nodes.qos import MODEL_QOS
+from lfd_ros.pipeline import FitConfig, read
 from lfd_ros.plotting import plot_planar
 
-P = Parameter
 PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every C stroke
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
+#: Set in the environment of the nodes and of the observer unless the user set them.
+ROS_DEFAULTS = {
+    # UDP only: a shared-memory publish stall is being investigated.
+    "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
+    # The demo's nodes (and its robot commands) stay on this machine (not set when the
+    # user set the older ROS_LOCALHOST_ONLY).
+    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+}
+#: The nodes' default names, hence their topics.
+MODEL_TOPIC, SUMMARY_TOPIC = "/learner/model", "/learner/summary"
+DONE_TOPIC, DIAGNOSTICS_TOPIC = "/generator/motion_done", "/diagnostics"
+#: Recording: best effort matches reliable and best-effort publishers alike and never makes
+#: a node's publisher wait for this process.
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.BEST_EFFORT)
+#: Keys of the generator's /diagnostics kept for the summary.
+STATISTICS = ("achieved_rate_hz", "tick_p50_us", "tick_p99_us")
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One learner + generator + sim_robot run."""
+    """One learner + generator + sim_robot run: each node's parameters, the state and
+    command topics (topic, message type), and the unit of the distance to the target."""
 
     name: str
     description: str
-    learner: list[Parameter]
-    generator: list[Parameter]
-    sim: list[Parameter]
-    state: tuple[str, Any]  # topic, message type of the robot state
-    command: tuple[str, Any]  # topic, message type of the command
+    learner: dict[str, Any]
+    generator: dict[str, Any]
+    sim: dict[str, Any]
+    state: tuple[str, Any]
+    command: tuple[str, Any]
+    unit: str
+
+    def fit_config(self) -> FitConfig:
+        """The learner's :class:`FitConfig` (its defaults with this scenario's values)."""
+        values = {spec.name: spec.default for spec in learner.SPECS}
+        return learner.config_from_parameters({**values, **self.learner})
+
+    def what_is_fitted(self) -> str:
+        """E.g. ``SEDS on planar_c_shape``."""
+        names = ", ".join(Path(path).name for path in self.learner["bag_paths"])
+        return f"{self.learner['model_type'].upper()} on {names}"
 
 
 def scenarios(bag_folder: Path) -> list[Scenario]:
@@ -60,91 +110,319 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
         Scenario(
             "planar_seds",
             "SEDS on the C strokes, pose robot, TwistStamped commands",
-            learner=[P("bag_paths", value=[str(bag_folder / "planar_c_shape")]),
-                     P("topic", value="/stylus/point"), P("dims", value=["x", "y"]),
-                     P("model_type", value="seds"), P("n_components", value=5)],
-            generator=[P("rate_hz", value=200.0), P("state_source", value="pose"),
-                       P("state_topic", value="/end_effector/pose"),
-                       P("outputs", value=["twist"]), P("max_velocity", value=[0.5])],
-            sim=[P("mode", value="pose"), P("command_topic", value="/servo_node/delta_twist_cmds"),
-                 P("state_topic", value="/end_effector/pose"),
-                 P("initial_positions", value=PLANAR_START)],
+            learner={"bag_paths": [str(bag_folder / "planar_c_shape")],
+                     "topic": "/stylus/point", "dims": ["x", "y"], "model_type": "seds",
+                     "n_components": 5},
+            generator={"rate_hz": 200.0, "state_source": "pose",
+                       "state_topic": "/end_effector/pose", "outputs": ["twist"],
+                       "max_velocity": [0.5]},
+            sim={"mode": "pose", "command_topic": "/servo_node/delta_twist_cmds",
+                 "state_topic": "/end_effector/pose", "initial_positions": PLANAR_START},
             state=("/end_effector/pose", PoseStamped),
             command=("/servo_node/delta_twist_cmds", TwistStamped),
+            unit="m",
         ),
         Scenario(
             "arm_dmp",
             "DMP on the 7-joint arm motions, joint robot, velocity controller commands",
-            learner=[P("bag_paths", value=[str(bag_folder / "arm_7dof")]),
-                     P("joints", value=arm), P("model_type", value="dmp")],
-            generator=[P("rate_hz", value=200.0), P("max_velocity", value=[2.0])],
-            sim=[P("joint_names", value=arm), P("initial_positions", value=ARM_START)],
+            learner={"bag_paths": [str(bag_folder / "arm_7dof")], "joints": arm,
+                     "model_type": "dmp"},
+            generator={"rate_hz": 200.0, "max_velocity": [2.0]},
+            sim={"joint_names": arm, "initial_positions": ARM_START},
             state=("/joint_states", JointState),
             command=("/forward_velocity_controller/commands", Float64MultiArray),
+            unit="rad",
         ),
     ]
 
 
+@dataclass(frozen=True)
+class Timeouts:
+    """How long each wait of a scenario lasts at most, s."""
+
+    #: From starting the nodes to the learner's model.
+    fit: float = 180.0
+    #: From the model to the generator's first command.
+    start: float = 30.0
+    #: From the first command to ``motion_done``.
+    motion: float = 60.0
+    #: From SIGINT to SIGKILL when the nodes are stopped.
+    stop_grace: float = 10.0
+
+
 @dataclass
 class Outcome:
-    """What one scenario measured."""
+    """What one scenario measured (None: not measured, the scenario failed before)."""
 
     name: str
     model: str
-    fit_time_s: float
-    converge_time_s: float
-    final_error: float
+    fit_time_s: float | None
+    converge_time_s: float | None
+    final_error: float | None
     reached: bool
+    #: From the generator's last /diagnostics: :data:`STATISTICS`.
     statistics: dict[str, float]
+    #: Every recorded state: poses (T, 7) or joint positions (T, J).
     states: np.ndarray
-    learner_result: Any = None
+    motion_model: MotionModel | None = None
     recorded: dict[str, list[tuple[float, Any]]] = field(default_factory=dict)
+    #: Why the scenario did not reach its goal ("" when it did).
+    failure: str = ""
 
 
-def _record(ros: RosHarness, scenario: Scenario) -> dict[str, list[tuple[float, Any]]]:
-    recorded: dict[str, list[tuple[float, Any]]] = {}
-    node = ros.node(f"recorder_{scenario.name}")
-    for topic, kind in (scenario.state, scenario.command):
-        samples: list[tuple[float, Any]] = []
-        recorded[topic] = samples
-        node.create_subscription(kind, topic, lambda m, s=samples: s.append((time.time(), m)), 50)
-    return recorded
+class ScenarioFailedError(Exception):
+    """A scenario cannot go on; the message says why (with a node's last lines)."""
 
 
-def run_scenario(scenario: Scenario, timeout: float = 60.0) -> Outcome:
-    """Run one scenario to convergence (or ``timeout`` s)."""
-    with RosHarness() as ros:
-        recorded = _record(ros, scenario)
-        sim = ros.add(SimRobotNode, parameter_overrides=scenario.sim)
-        generator = ros.add(GeneratorNode, parameter_overrides=scenario.generator)
-        learner = ros.add(LearnerNode, parameter_overrides=scenario.learner)
-        if not ros.spin_until(lambda: learner.last_result is not None or not learner.busy, 120):
-            raise RuntimeError(f"{scenario.name}: the learner did not finish fitting")
-        if learner.last_result is None:
-            raise RuntimeError(f"{scenario.name}: the fit failed (see the learner's log)")
-        # The generator ticks at absolute deadlines, as its executable does; the executor
-        # serves the simulator, the learner and the recorder between the ticks.
-        loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
-        loop.spin_until(lambda: generator.mode == "running", 30)
-        started = time.monotonic()
-        reached = loop.spin_until(lambda: generator.mode == "done", timeout)
-        converge_time = time.monotonic() - started
-        statistics = generator.statistics()
-        ros.spin_for(0.2)  # let the final zero command and state arrive
-        result = learner.last_result
-        target = np.asarray(result.model.goal)
-        index = (conv.pose_index(result.model.names_) if sim.mode == "pose"
-                 else list(range(len(target))))
-        final_error = float(np.linalg.norm(sim.state[index] - target))
-        states = np.array([_state_vector(m) for _, m in recorded[scenario.state[0]]])
-        return Outcome(scenario.name, type(result.model).__name__, result.fit_time_s,
-                       converge_time, final_error, reached, statistics, states, result, recorded)
+class Observer:
+    """The demo's one ROS node, in a context of its own on ``domain_id``.
+
+    It records the state and command topics (wall time of arrival, message), and keeps the
+    learner's model and summary, the generator's ``motion_done`` and its last statistics,
+    with the ``time.monotonic()`` of their arrival.
+    """
+
+    def __init__(self, scenario: Scenario, domain_id: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self.node = rclpy.create_node("lfd_demo_observer", context=self.context,
+                                          start_parameter_services=False)
+            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor.add_node(self.node)
+        except BaseException:
+            rclpy.try_shutdown(context=self.context)
+            raise
+        self.recorded: dict[str, list[tuple[float, Any]]] = {}
+        for topic, kind in (scenario.state, scenario.command):
+            samples: list[tuple[float, Any]] = []
+            self.recorded[topic] = samples
+            self.node.create_subscription(
+                kind, topic, lambda msg, s=samples: s.append((time.time(), msg)), RECORD_QOS)
+        self.state_topic, self.command_topic = scenario.state[0], scenario.command[0]
+        self.model: MotionModel | None = None
+        self.model_at: float | None = None
+        self.model_error = ""
+        self.summary: dict[str, Any] | None = None
+        self.done_at: float | None = None
+        self.statistics: dict[str, float] = {}
+        self.statistics_at: float | None = None
+        self.first_command_at: float | None = None
+        self.node.create_subscription(String, MODEL_TOPIC, self._on_model, MODEL_QOS)
+        self.node.create_subscription(String, SUMMARY_TOPIC, self._on_summary, MODEL_QOS)
+        self.node.create_subscription(Bool, DONE_TOPIC, self._on_done, MODEL_QOS)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                      self._on_diagnostics, 10)
+
+    def _on_model(self, msg: String) -> None:
+        try:
+            self.model = model_from_json(msg.data, f"topic {MODEL_TOPIC}")
+        except (LfdError, ValueError) as err:
+            self.model_error = str(err)
+            return
+        self.model_at = time.monotonic()
+
+    def _on_summary(self, msg: String) -> None:
+        with contextlib.suppress(ValueError):
+            self.summary = json.loads(msg.data)
+
+    def _on_done(self, msg: Bool) -> None:
+        if msg.data and self.done_at is None:
+            self.done_at = time.monotonic()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = {item.key: item.value for item in status.values}
+            if "achieved_rate_hz" not in values:
+                continue  # not the generator's
+            statistics = {}
+            for key in STATISTICS:
+                with contextlib.suppress(KeyError, ValueError):
+                    statistics[key] = float(values[key])
+            self.statistics, self.statistics_at = statistics, time.monotonic()
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        """Serve the subscriptions for up to ``timeout`` s."""
+        self.executor.spin_once(timeout_sec=timeout)
+        if self.first_command_at is None and self.recorded[self.command_topic]:
+            self.first_command_at = time.monotonic()
+
+    def fit_time(self) -> float | None:
+        """The learner's fit time from its summary, s (None before the summary)."""
+        value = None if self.summary is None else self.summary.get("fit_time_s")
+        return float(value) if isinstance(value, (int, float)) else None
+
+    def distance(self) -> float | None:
+        """Distance of the newest state to the model's target (None before both)."""
+        samples = self.recorded[self.state_topic]
+        if self.model is None or not samples:
+            return None
+        try:
+            state = _model_state(samples[-1][1], self.model.names_)
+        except (KeyError, LfdError):  # the state lacks a dimension of the model
+            return None
+        return float(np.linalg.norm(state - np.asarray(self.model.goal)))
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _model_state(msg: Any, names: Sequence[str]) -> np.ndarray:
+    """The model's dimensions ``names`` of a PoseStamped or JointState."""
+    if isinstance(msg, PoseStamped):
+        return conv.pose_to_array(msg.pose)[conv.pose_index(names)]
+    positions = dict(zip(msg.name, msg.position))
+    return np.array([positions[name] for name in names], dtype=np.float64)
 
 
 def _state_vector(msg: Any) -> np.ndarray:
     if isinstance(msg, PoseStamped):
         return conv.pose_to_array(msg.pose)
     return np.asarray(msg.position, dtype=np.float64)
+
+
+def _wait(observer: Observer, children: Sequence[NodeProcess], condition: Callable[[], bool],
+          timeout: float, report: Callable[[], None] | None = None,
+          every: float = 1.0) -> bool:
+    """Spin the observer until ``condition()`` (True) or ``timeout`` s (False), calling
+    ``report()`` every ``every`` s; raise :class:`ScenarioFailedError` when a node exits."""
+    now = time.monotonic()
+    deadline, next_report = now + timeout, now + every
+    while not condition():
+        for child in children:
+            if child.returncode is not None:
+                raise ScenarioFailedError(child.describe_exit())
+        now = time.monotonic()
+        if now >= deadline:
+            return False
+        if report is not None and now >= next_report:
+            report()
+            next_report = now + every
+        observer.spin_once()
+    return True
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodeProcess],
+             timeouts: Timeouts) -> Outcome:
+    """Follow one scenario from the start of its nodes to the goal (or a failure)."""
+    children = list(nodes.values())
+    started = time.monotonic()
+
+    def tail(node: str, lines: int = 8) -> str:
+        return "\n".join(f"    | {line}" for line in nodes[node].tail(lines) or ["(no output)"])
+
+    _say(f"  fitting {scenario.what_is_fitted()} …")
+    if not _wait(observer, children, lambda: observer.model is not None, timeouts.fit,
+                 lambda: _say(f"  … fitting ({time.monotonic() - started:.0f} s)"), every=10.0):
+        reason = observer.model_error or f"no model within {timeouts.fit:g} s"
+        raise ScenarioFailedError(f"learner: {reason}; its last lines:\n{tail('learner')}")
+    assert observer.model is not None and observer.model_at is not None
+    model = observer.model
+    _wait(observer, children, lambda: observer.summary is not None, 5.0)
+    fit_time = observer.fit_time()
+    names = model.names_
+    dimensions = ", ".join(names) if len(names) <= 3 else f"{names[0]} … {names[-1]}"
+    _say(f"  model received after {observer.model_at - started:.1f} s: {type(model).__name__} "
+         f"({dimensions})" + ("" if fit_time is None else f", fitted in {fit_time:.3f} s"))
+
+    if not _wait(observer, children, lambda: observer.first_command_at is not None,
+                 timeouts.start):
+        states = len(observer.recorded[scenario.state[0]])
+        raise ScenarioFailedError(
+            f"the generator sent no command within {timeouts.start:g} s of the model "
+            f"({states} states from sim_robot); its last lines:\n{tail('generator')}")
+    assert observer.first_command_at is not None
+    distance = observer.distance()
+    _say(f"  moving from {distance:.3f} {scenario.unit} away from the target" if distance
+         is not None else "  moving")
+
+    def report() -> None:
+        distance = observer.distance()
+        if distance is not None:
+            _say(f"  moving: distance to the target {distance:.3f} {scenario.unit}")
+
+    reached = _wait(observer, children, lambda: observer.done_at is not None, timeouts.motion,
+                    report)
+    # The last state, and statistics the generator published after the goal (once a second).
+    settle = time.monotonic()
+    _wait(observer, children, lambda: time.monotonic() - settle > 0.3 and (
+        observer.statistics_at or 0.0) > settle, 3.0)
+    final_error = _number(observer.distance(), ".2e")
+    if not reached:
+        failure = f"not reached within {timeouts.motion:g} s"
+        _say(f"  {failure}: distance to the target {final_error} {scenario.unit}; the "
+             f"generator's last lines:\n{tail('generator')}")
+        return _outcome(scenario, observer, failure=failure)
+    assert observer.done_at is not None
+    converge_time = observer.done_at - observer.first_command_at
+    _say(f"  reached in {converge_time:.1f} s, final error {final_error} {scenario.unit}")
+    return _outcome(scenario, observer, converge_time=converge_time)
+
+
+def _outcome(scenario: Scenario, observer: Observer, converge_time: float | None = None,
+             failure: str = "") -> Outcome:
+    """What ``observer`` saw of ``scenario``: reached when ``converge_time`` is given."""
+    states = [_state_vector(msg) for _, msg in observer.recorded[scenario.state[0]]]
+    model = observer.model
+    return Outcome(scenario.name, "-" if model is None else type(model).__name__,
+                   observer.fit_time(), converge_time, observer.distance(),
+                   converge_time is not None, dict(observer.statistics), np.array(states),
+                   model, observer.recorded, failure)
+
+
+@contextlib.contextmanager
+def _environment(defaults: Mapping[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``defaults`` for the names it lacks, restored afterwards."""
+    added = [name for name in defaults if name not in os.environ]
+    os.environ.update({name: defaults[name] for name in added})
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
+def run_scenario(scenario: Scenario, logs: Path, timeouts: Timeouts | None = None) -> Outcome:
+    """Run one scenario: its nodes as processes (their output in ``logs/<node>.log``), this
+    process observing, until the goal, a failure or a timeout; the nodes are stopped in
+    any case. Returns what was measured (``reached`` False and ``failure`` on failure)."""
+    timeouts = timeouts or Timeouts()
+    _say(f"{scenario.name}: {scenario.description}")
+    defaults = dict(ROS_DEFAULTS)
+    if "ROS_LOCALHOST_ONLY" in os.environ:  # the user chose the older setting
+        del defaults["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    with unique_domain_id() as domain_id, _environment(defaults):
+        env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1",
+               "RCUTILS_COLORIZED_OUTPUT": os.environ.get("RCUTILS_COLORIZED_OUTPUT", "0")}
+        observer = Observer(scenario, domain_id)  # first: it hears every node from the start
+        nodes: dict[str, NodeProcess] = {}
+        try:
+            try:
+                for node, parameters in (("sim_robot", scenario.sim),
+                                         ("generator", scenario.generator),
+                                         ("learner", scenario.learner)):
+                    nodes[node] = NodeProcess(node, parameters, logs / f"{node}.log", env)
+                _say("  started " + ", ".join(f"{name} (pid {child.pid})"
+                                              for name, child in nodes.items())
+                     + f" in ROS domain {domain_id}; logs in {logs}")
+                return _observe(scenario, observer, nodes, timeouts)
+            except ScenarioFailedError as err:
+                _say(f"  failed: {err}")
+                return _outcome(scenario, observer, failure=str(err).splitlines()[0])
+            finally:
+                generator_first = sorted(nodes.values(), key=lambda c: c.node != "generator")
+                for note in stop_all(generator_first, timeouts.stop_grace):
+                    _say(f"  {note}")
+        finally:
+            observer.close()
 
 
 def write_recording(path: Path, outcomes: list[Outcome]) -> Path:
@@ -175,40 +453,50 @@ def write_recording(path: Path, outcomes: list[Outcome]) -> Path:
     return path
 
 
+def _number(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
 def format_summary(outcomes: list[Outcome]) -> str:
-    """The summary table the demo prints."""
+    """The summary table the demo prints ("-": not measured)."""
     header = (f"{'scenario':<12} {'model':<8} {'fit [s]':>8} {'converge [s]':>13} "
               f"{'final error':>12} {'rate [Hz]':>10} {'tick p50 [us]':>14} {'tick p99 [us]':>14}")
     lines = [header, "-" * len(header)]
     for o in outcomes:
+        converge = _number(o.converge_time_s, ".2f") if o.reached else "not reached"
+        statistics = o.statistics.get
         lines.append(
-            f"{o.name:<12} {o.model:<8} {o.fit_time_s:>8.3f} "
-            f"{(f'{o.converge_time_s:.2f}' if o.reached else 'not reached'):>13} "
-            f"{o.final_error:>12.2e} {o.statistics['achieved_rate_hz']:>10.1f} "
-            f"{o.statistics['tick_p50_s'] * 1e6:>14.1f} {o.statistics['tick_p99_s'] * 1e6:>14.1f}"
+            f"{o.name:<12} {o.model:<8} {_number(o.fit_time_s, '.3f'):>8} {converge:>13} "
+            f"{_number(o.final_error, '.2e'):>12} "
+            f"{_number(statistics('achieved_rate_hz'), '.1f'):>10} "
+            f"{_number(statistics('tick_p50_us'), '.1f'):>14} "
+            f"{_number(statistics('tick_p99_us'), '.1f'):>14}"
         )
     return "\n".join(lines)
 
 
-def run_demo(output: Path) -> list[Outcome]:
+def run_demo(output: Path, timeouts: Timeouts | None = None) -> list[Outcome]:
     """Run every scenario, write ``output/demo_run`` (bag) and ``output/demo_planar.png``,
     print the summary; returns the outcomes."""
-    folder = bundled_bags_dir()
-    outcomes = []
-    for scenario in scenarios(folder):
-        print(f"running {scenario.name}: {scenario.description} ...", flush=True)
-        outcomes.append(run_scenario(scenario))
+    cases = scenarios(bundled_bags_dir())
+    outcomes = [run_scenario(case, output / "demo_logs" / case.name, timeouts)
+                for case in cases]
     bag = write_recording(output / "demo_run", outcomes)
     planar = outcomes[0]
-    png = plot_planar(
-        output / "demo_planar.png",
-        planar.learner_result.demonstrations,
-        planar.states[:, :2],
-        planar.learner_result.model,
-        title=f"{planar.model} on the C strokes: robot from an unseen start",
-    )
-    print()
-    print(format_summary(outcomes))
-    print("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp")
-    print(f"recorded run: {bag}\nfigure: {png}")
+    figure = "not drawn: no model and path of planar_seds"
+    if planar.motion_model is not None and len(planar.states):
+        figure = str(plot_planar(
+            output / "demo_planar.png",
+            read(cases[0].fit_config()),  # the demonstrations, as the learner read them
+            planar.states[:, :2],
+            planar.motion_model,
+            title=f"{planar.model} on the C strokes: robot from an unseen start",
+        ))
+    _say("")
+    _say(format_summary(outcomes))
+    _say("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp")
+    for outcome in outcomes:
+        if outcome.failure:
+            _say(f"{outcome.name}: {outcome.failure}")
+    _say(f"recorded run: {bag}\nfigure: {figure}\nnode logs: {output / 'demo_logs'}")
     return outcomes

@@ -1,9 +1,9 @@
 """A launch-free test harness: nodes in one rclpy executor, isolated per test.
 
 Each :class:`RosHarness` has its own ``rclpy.Context`` and ROS domain id (from
-``domain_coordinator`` when installed, so parallel test processes never see each other's
-messages), one executor that spins every node of the test, and waits on *conditions*
-(with generous timeouts) instead of sleeps:
+:mod:`lfd_ros.nodes.domain`, on ``domain_coordinator``'s port scheme, so parallel test
+processes never see each other's messages), one executor that spins every node of the
+test, and waits on *conditions* (with generous timeouts) instead of sleeps:
 
 >>> with RosHarness() as ros:                                        # doctest: +SKIP
 ...     sim = ros.add(SimRobotNode, parameter_overrides=[...])
@@ -15,7 +15,6 @@ As a pytest fixture: ``pytest_plugins = ["lfd_ros.nodes.harness"]`` gives ``ros`
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
@@ -27,21 +26,9 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
+from lfd_ros.nodes.domain import unique_domain_id
+
 NodeT = TypeVar("NodeT", bound=Node)
-
-
-@contextlib.contextmanager
-def unique_domain_id() -> Iterator[int]:
-    """A ROS domain id no other process of this machine uses meanwhile."""
-    try:
-        import domain_coordinator
-    except ImportError:  # pragma: no cover - domain_coordinator is a test dependency
-        import os
-
-        yield 1 + os.getpid() % 100
-        return
-    with domain_coordinator.domain_id() as domain_id:
-        yield domain_id
 
 
 class RosHarness:

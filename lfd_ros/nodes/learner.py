@@ -8,6 +8,9 @@ reason). Fitting runs on a worker thread; the executor keeps serving callbacks.
 
 The model is published on ``~/model`` (``std_msgs/String``, the model's JSON dict) with
 reliable + transient-local QoS and depth 1, so a generator started later still gets it.
+After it, the fit's summary (:meth:`FitResult.summary` as JSON: model, demonstrations,
+``fit_time_s``, reproduction error …) is published on ``~/summary`` (``std_msgs/String``),
+latched the same way.
 """
 
 from __future__ import annotations
@@ -99,6 +102,7 @@ class LearnerNode(Node):
             self, SPECS, lambda v: config_from_parameters(v).validate(require_bags=False)
         )
         self._publisher = self.create_publisher(String, "~/model", MODEL_QOS)
+        self._summary_publisher = self.create_publisher(String, "~/summary", MODEL_QOS)
         self._wake = self.create_guard_condition(lambda: None)
         self._busy = threading.Lock()
         self.last_result: FitResult | None = None
@@ -126,6 +130,7 @@ class LearnerNode(Node):
         self.last_result = result
         self._publisher.publish(String(data=text))
         summary = json.dumps(result.summary())
+        self._summary_publisher.publish(String(data=summary))
         self.get_logger().info(f"fitted and published on {self._publisher.topic_name}: {summary}")
         return True, summary
 
