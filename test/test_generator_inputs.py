@@ -150,3 +150,16 @@ def test_a_model_that_raises_mid_motion_gives_zero_and_the_node_lives_on(
     count = len(commands.messages)
     assert ros.spin_until(robot.publishing(lambda: len(commands.messages) > count + 5), 30)
     assert not commands.values()[-5:].any()
+
+
+def test_the_tick_guard_lets_a_stop_request_through(ros: RosHarness) -> None:
+    # SIGINT/SIGTERM raise a BaseException in the main thread (lfd_ros.nodes.runner); a
+    # guard that swallowed it would keep the node running after Ctrl-C.
+    generator, _robot, _ = moving_generator(ros)
+
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+
+    generator._control_tick = interrupted  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        generator._tick()

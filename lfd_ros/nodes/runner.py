@@ -1,14 +1,24 @@
 """Running one node as an executable: ``learner``, ``generator``, ``sim_robot``.
 
 Ctrl-C and SIGTERM stop the node while its context is still valid, so a node can send its
-last messages (the generator commands zero) before it is destroyed.
+last messages (the generator commands zero) before it is destroyed. From the first stop
+signal on, further Ctrl-C / SIGTERM are ignored: the shutdown (the zero command, destroying
+the node and the context) runs to its end and the exit status stays as it was (0 after a
+stop); SIGKILL still ends the process at once.
+
+Transport: unless ``FASTDDS_BUILTIN_TRANSPORTS`` is set, the nodes run Fast DDS on UDPv4
+only, without its shared-memory transport (:func:`configure_transport`,
+``docs/transport.md``): a same-host peer killed at the wrong moment leaves a shared-memory
+port locked, and every publish to it then blocks for 1 s, the generator's watchdog tick
+included.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, MutableMapping
 from functools import partial
 from types import FrameType
 
@@ -21,11 +31,57 @@ from lfd_ros.errors import LfdError
 from lfd_ros.nodes.deadline import DeadlineLoop
 
 
-class _StopRequestedError(Exception):
-    """Raised in the main thread by SIGINT / SIGTERM."""
+class _StopRequestedError(BaseException):
+    """Raised in the main thread by SIGINT / SIGTERM. A BaseException, like
+    KeyboardInterrupt, so the nodes' guards (``except Exception`` around a control tick)
+    let it through: a stop request must end the loop wherever it lands."""
+
+
+#: The signals that stop a node.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: Fast DDS's environment variable choosing the transports a participant creates.
+TRANSPORT_VARIABLE = "FASTDDS_BUILTIN_TRANSPORTS"
+
+#: The nodes' transports when the user has not chosen: UDPv4 only (``docs/transport.md``).
+DEFAULT_TRANSPORTS = "UDPv4"
+
+
+def configure_transport(environ: MutableMapping[str, str] | None = None) -> str:
+    """Select Fast DDS's builtin transports for the nodes of this process.
+
+    Sets ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4`` unless the variable is already set (any value,
+    e.g. ``DEFAULT`` for Fast DDS's UDPv4 + shared memory, is left as it is). Call it before
+    ``rclpy.init``: Fast DDS reads it when the participant is created. Peers on default
+    settings, on this host or others, still match (over UDP). A Fast DDS XML profile
+    (``FASTRTPS_DEFAULT_PROFILES_FILE``) whose participant brings its own transports
+    (``useBuiltinTransports`` false) takes precedence: Fast DDS reads the variable only for
+    builtin transports.
+
+    Parameters
+    ----------
+    environ : MutableMapping[str, str], optional
+        The environment to set it in; default ``os.environ`` (which C code, Fast DDS
+        included, reads).
+
+    Returns
+    -------
+    str
+        The value in effect.
+    """
+    environ = os.environ if environ is None else environ
+    return environ.setdefault(TRANSPORT_VARIABLE, DEFAULT_TRANSPORTS)
+
+
+def _ignore_stop_signals() -> None:
+    """From now on SIGINT and SIGTERM do nothing, until the process ends (SIG_IGN, unlike
+    a Python handler, also holds while the interpreter finalises)."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def _raise_stop(signum: int, frame: FrameType | None) -> None:
+    _ignore_stop_signals()  # first: a second Ctrl-C must not interrupt the shutdown
     raise _StopRequestedError(signum)
 
 
@@ -37,10 +93,11 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     ``deadline_tick``: the node's control tick is called by a
     :class:`~lfd_ros.nodes.deadline.DeadlineLoop` at its ``period`` instead of by its rclpy
     timer (the node provides ``period`` and ``detach_control_timer()``)."""
+    configure_transport()
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _raise_stop)
-    signal.signal(signal.SIGTERM, _raise_stop)
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _raise_stop)
     node: Node | None = None
     status = 0
     try:
@@ -57,9 +114,11 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     except _StopRequestedError:
         pass
     except (LfdError, ValueError) as err:
+        _ignore_stop_signals()
         print(f"{getattr(factory, '__name__', 'node')}: error: {err}", file=sys.stderr)
         status = 2
     finally:
+        _ignore_stop_signals()  # stopping now, however the loop ended
         if node is not None:
             shutdown = getattr(node, "on_shutdown", None)
             if callable(shutdown):
