@@ -294,3 +294,32 @@ def test_e_invalid_values_are_refused_with_a_reason(
     assert sim.set_parameters([P(name, value=0.25)])[0].successful  # a valid one is taken
     with pytest.raises(ValueError, match=re.escape(f"parameter {reason}, got {value}")):
         ros.add(SimRobotNode, "sim_robot_refused", parameter_overrides=[P(name, value=value)])
+
+
+# (f) reset ------------------------------------------------------------------------------
+
+
+def test_f_reset_goes_back_to_the_start_and_drops_pending_commands_and_states(
+    ros: RosHarness,
+) -> None:
+    from std_srvs.srv import Trigger
+
+    sim = joint_sim(ros, P("initial_positions", value=[0.5]), P("command_timeout", value=0.0),
+                    P("latency", value=0.2), P("state_latency", value=0.2))
+    states = Arrivals(ros, JointState, "/joint_states")
+    commands = commander(ros, Float64MultiArray, VELOCITY_TOPIC)
+    commands.publish(Float64MultiArray(data=[0.5]))
+    assert ros.spin_until(lambda: sim.state[0] > 0.55, 30)
+    commands.publish(Float64MultiArray(data=[1.0]))  # still pending (latency) at the reset
+    assert ros.spin_until(lambda: len(sim._pending) == 1, 30)
+    response = ros.call(ros.node("resetter"), Trigger, "/sim_robot/reset")
+    assert response is not None and response.success
+    reset_at = sim.get_clock().now().nanoseconds * 1e-9
+    ros.spin_for(0.6)  # longer than both latencies: nothing from before the reset arrives
+    np.testing.assert_array_equal(sim.state, [0.5])  # the dropped command never takes effect
+    assert sim.command is None and not sim.command_timed_out
+    # States queued before the reset would arrive up to state_latency after it; those in
+    # flight at the reset itself arrive within milliseconds.
+    after = [m for m, t in zip(states.messages, states.times) if t > reset_at + 0.05]
+    assert len(after) > 10
+    assert all(m.position[0] == 0.5 and m.velocity[0] == 0.0 for m in after)

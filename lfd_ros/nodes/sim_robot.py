@@ -53,6 +53,13 @@ Parameters that model the hardware
 
 ``latency``, ``command_timeout``, ``state_latency`` and ``noise_std`` can be changed at run
 time (``ros2 param set``); out-of-range values are refused with a reason.
+
+Reset
+-----
+``~/reset`` (``std_srvs/Trigger``) puts the robot back at ``initial_positions`` with zero
+velocity and no command in effect, and drops the commands not yet in effect and the states
+not yet published (so nothing measured before the reset arrives after it); it responds with
+success. Repeated runs (a benchmark) need no restart.
 """
 
 from __future__ import annotations
@@ -68,6 +75,7 @@ from rclpy.parameter import Parameter
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from lfd_ros import conversions as conv
 from lfd_ros import quaternion
@@ -128,6 +136,7 @@ class SimRobotNode(Node):
         initial = np.asarray(values["initial_positions"], dtype=np.float64)
         if initial.size == 0:
             initial = np.zeros(size) if self.mode == "joint" else np.array([0, 0, 0, 0, 0, 0, 1.0])
+        self._initial = initial.copy()
         #: Current true state: joint positions (J,) or pose (7,).
         self.state = initial.copy()
         #: Velocity the robot has now: joint velocities (J,) or twist (6,).
@@ -150,6 +159,7 @@ class SimRobotNode(Node):
         self._subscribe(values["command_topic"])
         self._last_step = time.monotonic()
         self.create_timer(self._dt, self._step)
+        self.create_service(Trigger, "~/reset", self._on_reset)
 
     @property
     def target(self) -> np.ndarray | None:
@@ -165,6 +175,24 @@ class SimRobotNode(Node):
             self.create_subscription(PoseStamped, topic, self._on_pose_target, COMMAND_QOS)
         else:
             self.create_subscription(TwistStamped, topic, self._on_twist, COMMAND_QOS)
+
+    def reset(self) -> None:
+        """Back to ``initial_positions``, velocity zero, no command in effect; pending
+        commands and queued (unpublished) states dropped."""
+        self.state = self._initial.copy()
+        self.velocity = np.zeros_like(self.velocity)
+        self.command = None
+        self.command_timed_out = False
+        self._effect_time = -np.inf
+        self._pending.clear()
+        self._outbox.clear()
+        self._last_step = time.monotonic()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.reset()
+        self.get_logger().info("reset to initial_positions")
+        response.success, response.message = True, "reset to initial_positions"
+        return response
 
     # Commands in ------------------------------------------------------------------------
 
