@@ -4,28 +4,16 @@ before it exits."""
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
+from node_processes import ARM, start, stop
 from std_msgs.msg import Float64MultiArray
 
 from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-ARM = [f"panda_joint{i}" for i in range(1, 8)]
 RATE_HZ = 100.0
-
-
-def start(executable: str, *arguments: str, domain_id: int) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
-    return subprocess.Popen([str(BIN / executable), "--ros-args", *arguments], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
 def test_three_processes_run_the_arm_and_ctrl_c_commands_zero() -> None:
@@ -59,14 +47,6 @@ def test_three_processes_run_the_arm_and_ctrl_c_commands_zero() -> None:
             assert harness.spin_until(lambda: not any(arrivals[-1][1]), timeout=30)
         finally:
             harness.shutdown()
-            for process in processes:
-                if process.poll() is None:
-                    process.send_signal(signal.SIGINT)
-            for process in processes:
-                try:
-                    process.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-        outputs = [p.stdout.read().decode() if p.stdout else "" for p in processes]
+            outputs = stop(processes)
         assert "fitted and published" in outputs[2], outputs[2]
         assert "Traceback" not in "".join(outputs), outputs

@@ -12,25 +12,19 @@ stall fails."""
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from node_processes import COMMAND_TOPIC, fit_arm_model, start, stop
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-ARM = [f"panda_joint{i}" for i in range(1, 8)]
-COMMAND_TOPIC = "/forward_velocity_controller/commands"
 RATE_HZ = 500.0
 STATE_TIMEOUT_S = 0.1  # the generator's watchdog: zero once the state is older
 #: Largest time allowed between consecutive commands, and from the kill to the first zero
@@ -50,34 +44,7 @@ OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A DMP of the bundled 7-joint arm bag, fitted by ``lfd fit``."""
-    path = tmp_path_factory.mktemp("model") / "arm.json"
-    subprocess.run([str(BIN / "lfd"), "fit", "bags/arm_7dof", "--joints", *ARM,
-                    "--model", "dmp", "-o", str(path)],
-                   cwd=ROOT, check=True, capture_output=True, timeout=120)
-    return path
-
-
-def start(executable: str, *arguments: str, domain_id: int) -> subprocess.Popen[bytes]:
-    """Start an installed executable with the nodes' default transport (the user's
-    ``FASTDDS_BUILTIN_TRANSPORTS``, if any, is not passed on)."""
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
-    env.pop("FASTDDS_BUILTIN_TRANSPORTS", None)
-    return subprocess.Popen([str(BIN / executable), "--ros-args", *arguments], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-
-
-def stop(processes: list[subprocess.Popen[bytes]]) -> list[str]:
-    """SIGINT what still runs (SIGKILL after 30 s); the processes' output."""
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-    return [p.stdout.read().decode() if p.stdout else "" for p in processes]
+    return fit_arm_model(tmp_path_factory.mktemp("model") / "arm.json")
 
 
 def test_after_the_robot_process_is_killed_zero_commands_keep_coming_at_the_rate(

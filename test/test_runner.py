@@ -5,25 +5,20 @@ nodes' default Fast DDS transport is UDPv4 only, unless the user chose another
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from node_processes import COMMAND_TOPIC, fit_arm_model, start, stop
 from std_msgs.msg import Float64MultiArray
 
 from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 from lfd_ros.nodes.qos import COMMAND_QOS
 from lfd_ros.nodes.runner import DEFAULT_TRANSPORTS, TRANSPORT_VARIABLE, configure_transport
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-ARM = [f"panda_joint{i}" for i in range(1, 8)]
-COMMAND_TOPIC = "/forward_velocity_controller/commands"
 #: After the first signal, the same signal again at these times (s): the generator takes
 #: some 0.3 s to shut down, so later ones land in on_shutdown, destroy_node, rclpy's
 #: shutdown or the interpreter's exit.
@@ -33,35 +28,12 @@ REPEATS_S = (0.02, 0.05, 0.1, 0.2, 0.4)
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A DMP of the bundled 7-joint arm bag, fitted by ``lfd fit``."""
-    path = tmp_path_factory.mktemp("model") / "arm.json"
-    subprocess.run([str(BIN / "lfd"), "fit", "bags/arm_7dof", "--joints", *ARM,
-                    "--model", "dmp", "-o", str(path)],
-                   cwd=ROOT, check=True, capture_output=True, timeout=120)
-    return path
+    return fit_arm_model(tmp_path_factory.mktemp("model") / "arm.json")
 
 
-def start(executable: str, *arguments: str, domain_id: int,
-          transports: str | None = None) -> subprocess.Popen[bytes]:
-    """Start an installed executable; ``transports``: its ``FASTDDS_BUILTIN_TRANSPORTS``
-    (None: unset, the nodes' default)."""
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
-    env.pop(TRANSPORT_VARIABLE, None)
-    if transports is not None:
-        env[TRANSPORT_VARIABLE] = transports
-    return subprocess.Popen([str(BIN / executable), "--ros-args", *arguments], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-
-
-def stop(process: subprocess.Popen[bytes]) -> str:
+def stop_one(process: subprocess.Popen[bytes]) -> str:
     """SIGINT if it still runs (SIGKILL after 30 s); its output."""
-    if process.poll() is None:
-        process.send_signal(signal.SIGINT)
-    try:
-        process.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
-    return process.stdout.read().decode() if process.stdout else ""
+    return stop([process])[0]
 
 
 @pytest.mark.parametrize("repeated", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -94,8 +66,8 @@ def test_a_stop_signal_repeated_during_shutdown_is_ignored(
                 "no zero command after the stop")
         finally:
             harness.shutdown()
-            output = stop(generator)
-            stop(sim)
+            output = stop_one(generator)
+            stop_one(sim)
         assert "Traceback" not in output, output
         assert status == 0, output
         assert arrivals[-1][1], "the last command was not zero"
@@ -133,6 +105,6 @@ def test_the_nodes_use_no_shared_memory_unless_the_user_chose_it(
             mapped = _fast_dds_shared_memory(generator.pid)
         finally:
             harness.shutdown()
-            output = stop(generator)
+            output = stop_one(generator)
         assert bool(mapped) == shared_memory, mapped
         assert generator.returncode == 0, output

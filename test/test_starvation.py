@@ -6,13 +6,11 @@ configured limit and never farther from the goal than its start plus a margin.""
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+from node_processes import start, stop
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -21,17 +19,9 @@ from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 from lfd_ros.pipeline import FitConfig, fit
 from lfd_ros.synthetic import PANDA_ARM_JOINTS
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 ARM_START = np.array([0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8])  # config/sim_robot.yaml
 MAX_VELOCITY = 0.5  # config/generator.yaml
 MARGIN = 0.25
-
-
-def start(executable: str, *arguments: str, domain_id: int) -> subprocess.Popen[bytes]:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
-    return subprocess.Popen([str(BIN / executable), "--ros-args", *arguments], cwd=ROOT,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
 def test_a_frozen_generator_process_never_runs_the_robot_away(tmp_path: Path) -> None:
@@ -72,17 +62,8 @@ def test_a_frozen_generator_process_never_runs_the_robot_away(tmp_path: Path) ->
                 f"not at the goal: {np.abs(states[-1] - goal).max():.4f} rad away")
             assert harness.spin_until(lambda: not commands[-1].any(), 30)
         finally:
-            generator.send_signal(signal.SIGCONT)
             harness.shutdown()
-            for process in processes:
-                if process.poll() is None:
-                    process.send_signal(signal.SIGINT)
-            for process in processes:
-                try:
-                    process.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-        outputs = [p.stdout.read().decode() if p.stdout else "" for p in processes]
+            outputs = stop(processes)
         assert "Traceback" not in "".join(outputs), outputs
         assert "stalled" in outputs[1], outputs[1]  # the resumes were seen and stopped
     sent = np.array(commands)
