@@ -43,6 +43,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
+from std_srvs.srv import Trigger
 
 from lfd_ros import bags, synthetic
 from lfd_ros import conversions as conv
@@ -70,6 +71,7 @@ ROS_DEFAULTS = {
 #: The nodes' default names, hence their topics.
 MODEL_TOPIC, SUMMARY_TOPIC = "/learner/model", "/learner/summary"
 DONE_TOPIC, DIAGNOSTICS_TOPIC = "/generator/motion_done", "/diagnostics"
+START_SERVICE = "/generator/start"
 #: Recording: best effort matches reliable and best-effort publishers alike and never makes
 #: a node's publisher wait for this process.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -115,7 +117,7 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
                      "n_components": 5},
             generator={"rate_hz": 200.0, "state_source": "pose",
                        "state_topic": "/end_effector/pose", "outputs": ["twist"],
-                       "max_velocity": [0.5]},
+                       "max_velocity": [0.5], "autostart": False},
             sim={"mode": "pose", "command_topic": "/servo_node/delta_twist_cmds",
                  "state_topic": "/end_effector/pose", "initial_positions": PLANAR_START},
             state=("/end_effector/pose", PoseStamped),
@@ -127,7 +129,7 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
             "DMP on the 7-joint arm motions, joint robot, velocity controller commands",
             learner={"bag_paths": [str(bag_folder / "arm_7dof")], "joints": arm,
                      "model_type": "dmp"},
-            generator={"rate_hz": 200.0, "max_velocity": [2.0]},
+            generator={"rate_hz": 200.0, "max_velocity": [2.0], "autostart": False},
             sim={"joint_names": arm, "initial_positions": ARM_START},
             state=("/joint_states", JointState),
             command=("/forward_velocity_controller/commands", Float64MultiArray),
@@ -144,7 +146,7 @@ class Timeouts:
     fit: float = 180.0
     #: From the model to the generator's first command.
     start: float = 30.0
-    #: From the first command to ``motion_done``.
+    #: From the accepted ``~/start`` request to ``motion_done``.
     motion: float = 60.0
     #: From SIGINT to SIGKILL when the nodes are stopped.
     stop_grace: float = 10.0
@@ -209,6 +211,10 @@ class Observer:
         self.statistics: dict[str, float] = {}
         self.statistics_at: float | None = None
         self.first_command_at: float | None = None
+        #: When the ``~/start`` request that the generator accepted was sent (monotonic s).
+        self.started_at: float | None = None
+        self._start_client = self.node.create_client(Trigger, START_SERVICE)
+        self._start_call: tuple[float, Any] | None = None
         self.node.create_subscription(String, MODEL_TOPIC, self._on_model, MODEL_QOS)
         self.node.create_subscription(String, SUMMARY_TOPIC, self._on_summary, MODEL_QOS)
         self.node.create_subscription(Bool, DONE_TOPIC, self._on_done, MODEL_QOS)
@@ -247,6 +253,30 @@ class Observer:
         self.executor.spin_once(timeout_sec=timeout)
         if self.first_command_at is None and self.recorded[self.command_topic]:
             self.first_command_at = time.monotonic()
+
+    def observing(self) -> bool:
+        """True once the state and the generator's commands reach this node (so a motion
+        started now is recorded from its first command)."""
+        return bool(self.recorded[self.state_topic]) and \
+            self.node.count_publishers(self.command_topic) > 0
+
+    def try_start(self) -> bool:
+        """Ask the generator to start (once at a time); True once it has accepted."""
+        if self.started_at is not None:
+            return True
+        if self._start_call is not None:
+            sent, future = self._start_call
+            if not future.done():
+                return False
+            self._start_call = None
+            response = future.result()
+            if response is not None and response.success:
+                self.started_at = sent
+                return True
+        if self._start_client.service_is_ready():
+            self._start_call = (time.monotonic(),
+                                self._start_client.call_async(Trigger.Request()))
+        return False
 
     def fit_time(self) -> float | None:
         """The learner's fit time from its summary, s (None before the summary)."""
@@ -333,8 +363,10 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
     _say(f"  model received after {observer.model_at - started:.1f} s: {type(model).__name__} "
          f"({dimensions})" + ("" if fit_time is None else f", fitted in {fit_time:.3f} s"))
 
-    if not _wait(observer, children, lambda: observer.first_command_at is not None,
-                 timeouts.start):
+    # The demo starts the motion (generator autostart off) once it sees the state and the
+    # command publisher, so the time to converge counts from the motion's first command.
+    if not _wait(observer, children, lambda: observer.observing() and observer.try_start()
+                 and observer.first_command_at is not None, timeouts.start):
         states = len(observer.recorded[scenario.state[0]])
         raise ScenarioFailedError(
             f"the generator sent no command within {timeouts.start:g} s of the model "
@@ -362,7 +394,8 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
              f"generator's last lines:\n{tail('generator')}")
         return _outcome(scenario, observer, failure=failure)
     assert observer.done_at is not None
-    converge_time = observer.done_at - observer.first_command_at
+    assert observer.started_at is not None
+    converge_time = observer.done_at - observer.started_at
     _say(f"  reached in {converge_time:.1f} s, final error {final_error} {scenario.unit}")
     return _outcome(scenario, observer, converge_time=converge_time)
 
