@@ -31,30 +31,20 @@ class ModelCheckError(LfdError, ValueError):
     """A model or goal is refused; the message says which value and why."""
 
 
-def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray | None,
-               upper: FloatArray | None, what: str = "goal") -> None:
+def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray,
+               upper: FloatArray, what: str = "goal") -> None:
     """Raise :class:`ModelCheckError` unless ``goal`` (D,) is finite and inside
-    ``[lower, upper]`` (either may be None: unbounded)."""
+    ``[lower, upper]`` (D,) each, ``±inf`` where a dimension is free — the workspace bounds
+    of :class:`lfd_ros.safety.SafetyFilter`)."""
     g = np.asarray(goal, dtype=np.float64)
     if g.shape != (len(names),) or not np.isfinite(g).all():
         raise ModelCheckError(f"{what} needs {len(names)} finite values "
                               f"({', '.join(names)}), got {g.tolist()}")
-    outside = np.zeros(len(names), dtype=bool)
-    if lower is not None:
-        outside |= g < lower
-    if upper is not None:
-        outside |= g > upper
+    outside = (g < lower) | (g > upper)
     if outside.any():
-        details = ", ".join(
-            f"{names[i]} = {g[i]:.4g} not in [{_bound(lower, i, -1)}, {_bound(upper, i, 1)}]"
-            for i in np.flatnonzero(outside))
+        details = ", ".join(f"{names[i]} = {g[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
+                            for i in np.flatnonzero(outside))
         raise ModelCheckError(f"{what} is outside the workspace bounds: {details}")
-
-
-def _bound(bounds: FloatArray | None, index: int, sign: int) -> str:
-    if bounds is None:
-        return "inf" if sign > 0 else "-inf"
-    return f"{bounds[index]:.4g}"
 
 
 def dry_run(model: MotionModel, starts: list[FloatArray], dt: float, ticks: int = 50) -> None:

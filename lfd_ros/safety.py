@@ -107,6 +107,16 @@ class SafetyFilter:
         #: True when the last call changed the command to respect a limit.
         self.limited = False
 
+    @property
+    def lower(self) -> FloatArray:
+        """Lower workspace bound per dimension, shape (D,) (``-inf``: none)."""
+        return self._lower
+
+    @property
+    def upper(self) -> FloatArray:
+        """Upper workspace bound per dimension, shape (D,) (``inf``: none)."""
+        return self._upper
+
     def reset(self, velocity: ArrayLike | None = None) -> None:
         """Forget the command history (the robot is known to move at ``velocity``)."""
         self.last_command = (

@@ -163,3 +163,7 @@ def test_the_tick_guard_lets_a_stop_request_through(ros: RosHarness) -> None:
     generator._control_tick = interrupted  # type: ignore[method-assign]
     with pytest.raises(KeyboardInterrupt):
         generator._tick()
+    # The runner's own stop request is of that kind too, not an Exception the guard takes.
+    from lfd_ros.nodes.runner import _StopRequestedError
+
+    assert not issubclass(_StopRequestedError, Exception)

@@ -252,7 +252,6 @@ class GeneratorNode(Node):
         self._state_received_at = -np.inf  # monotonic arrival of the newest state, s
         self._state_measured_at = -np.inf  # monotonic time it was measured, s
         self._extract: Any = None  # message -> state vector (D,) for the current model
-        self._quaternion: list[int] | None = None  # qx..qw positions in the model state
         self._pose_slots: list[int] = []  # where each model dimension goes in a (7,) pose
         self._pose_slots_for: tuple[str, ...] = ()
         #: "idle" (autostart may begin), "running", "done" (goal reached) or "stopped"
@@ -410,14 +409,6 @@ class GeneratorNode(Node):
         if {"twist", "pose"} & set(self._outputs):
             conv.pose_index(names, "outputs twist/pose")
 
-    def _bounds(self, n_dims: int) -> tuple[FloatArray | None, FloatArray | None]:
-        """Workspace bounds (D,) each, or None where not configured."""
-        lower, upper = self._values["workspace_lower"], self._values["workspace_upper"]
-        return (np.broadcast_to(np.asarray(lower, dtype=np.float64), (n_dims,)) if lower
-                else None,
-                np.broadcast_to(np.asarray(upper, dtype=np.float64), (n_dims,)) if upper
-                else None)
-
     def _accept_model(self, model: MotionModel, origin: str) -> bool:
         names = tuple(model.names_)
         try:
@@ -430,7 +421,7 @@ class GeneratorNode(Node):
             self._check_outputs(names)
             extract = self._extractor(names)
             safety = self._safety_for(names)
-            check_goal(model.goal, names, *self._bounds(len(names)), what="model goal")
+            check_goal(model.goal, names, safety.lower, safety.upper, what="model goal")
             state = self._read_state(extract)
             dry_run(model, model_starts(model, state), self.period)
         except (LfdError, ValueError) as err:
@@ -453,7 +444,6 @@ class GeneratorNode(Node):
         )
         control.quaternion = quaternion_index
         self.model, self._extract, self._control = model, extract, control
-        self._quaternion = quaternion_index
         if set(names) <= set(conv.POSE_NAMES):
             self._pose_slots, self._pose_slots_for = conv.pose_index(names), names
         self.get_logger().info(f"model {type(model).__name__} {list(names)} from {origin}")
@@ -477,12 +467,12 @@ class GeneratorNode(Node):
 
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
-        if self.model is None:
+        if self.model is None or self._control is None:
             self.get_logger().error("goal ignored: no model yet")
             return
-        names = tuple(self.model.names_)
+        names, safety = tuple(self.model.names_), self._control.safety
         try:
-            check_goal(msg.data, names, *self._bounds(len(names)), what="~/goal")
+            check_goal(msg.data, names, safety.lower, safety.upper, what="~/goal")
         except ModelCheckError as err:
             self.get_logger().error(f"goal refused: {err}")
             return
@@ -534,13 +524,6 @@ class GeneratorNode(Node):
         """The newest state as a :class:`StateSample` (any age), or None."""
         position = self._read_state()
         return None if position is None else StateSample(position, self._state_measured_at)
-
-    def _fresh_state(self) -> FloatArray | None:
-        """The state for the current model, or None if missing, stale or invalid."""
-        sample = self._sample()
-        if sample is None or time.monotonic() - sample.time > self._state_timeout:
-            return None
-        return sample.position
 
     def _begin(self) -> tuple[bool, str]:
         if self.model is None or self._control is None:
@@ -596,13 +579,12 @@ class GeneratorNode(Node):
         output = self._control.tick(self._sample(), now)
         self._report(output)
         computed = time.perf_counter()
-        if output.status == "done":
-            self.mode = "done"
-            self._publish_zero()
-            self._done_publisher.publish(Bool(data=True))
-            self.get_logger().info("motion done: goal reached")
-        elif output.status != "moving":
-            self._publish_zero()
+        if output.status != "moving":  # the control step has commanded zero already
+            self._publish_hold(output.command)
+            if output.status == "done":
+                self.mode = "done"
+                self._done_publisher.publish(Bool(data=True))
+                self.get_logger().info("motion done: goal reached")
         else:
             assert output.state is not None and output.reference is not None
             self._publish(output.state, output.reference, output.command)
@@ -638,11 +620,18 @@ class GeneratorNode(Node):
         if self.model is None:
             return
         try:
-            if self._control is not None:
-                zero = self._control.stop(time.monotonic())
-                hold = self._control.last_state
-            else:
-                zero, hold = np.zeros(self.model.n_dims), None
+            zero = (self._control.stop(time.monotonic()) if self._control is not None
+                    else np.zeros(self.model.n_dims))
+        except Exception:  # a zero must go out whatever the control step's state
+            zero = np.zeros(self.model.n_dims)
+        self._publish_hold(zero)
+
+    def _publish_hold(self, zero: FloatArray) -> None:
+        """Publish the zero ``zero`` (D,): position-type outputs hold the last good state
+        (silent before there is one). Never raises."""
+        assert self.model is not None
+        hold = self._control.last_state if self._control is not None else None
+        try:
             self._publish(hold, hold, zero, velocity_only=hold is None)
         except Exception as err:  # a zero that cannot be sent must not end the node
             self.get_logger().error(f"could not publish zero: {type(err).__name__}: {err}",
@@ -707,7 +696,8 @@ class GeneratorNode(Node):
         rates = np.zeros(7)
         rates[self._pose_slots] = command
         conv.fill_vector3(msg.twist.linear, rates[:3])
-        if reference is not None and self._quaternion is not None:
+        if reference is not None and self._control is not None \
+                and self._control.quaternion is not None:
             q = self._pose_vector(names, reference)[3:]
             omega = 2.0 * quaternion.multiply(rates[3:], quaternion.conjugate(q))[:3]
             conv.fill_vector3(msg.twist.angular, omega)  # ω = 2 q̇ ⊗ q̄ (base frame)
