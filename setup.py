@@ -37,7 +37,7 @@ setup(
         "numpy>=1.24",
         "scipy>=1.10",
         "rosbags>=0.11,<0.12",
-        "matplotlib>=3.7",  # lfd demo's figure (lfd_ros.plotting)
+        "matplotlib>=3.7",  # lfd demo's figure (lfd_ros.evaluation.plotting)
     ],
     extras_require={
         # Only for a plain venv: under a sourced ROS Jazzy these come from the distribution.

@@ -51,8 +51,8 @@ from rclpy.logging import LoggingSeverity  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from lfd_ros import bags, synthetic  # noqa: E402
-from lfd_ros import conversions as conv  # noqa: E402
+from lfd_ros.data import bags, synthetic  # noqa: E402
+from lfd_ros.data import conversions as conv  # noqa: E402
 from lfd_ros.models.serialization import model_from_json, model_to_json  # noqa: E402
 from lfd_ros.nodes.deadline import DeadlineLoop  # noqa: E402
 from lfd_ros.nodes.generator import GeneratorNode  # noqa: E402

@@ -63,8 +63,8 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
-from lfd_ros import metrics  # noqa: E402
-from lfd_ros.demonstration import Demonstration, DemonstrationSet  # noqa: E402
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet  # noqa: E402
+from lfd_ros.evaluation import metrics  # noqa: E402
 from lfd_ros.models.gmr import GMRDynamics  # noqa: E402
 from lfd_ros.models.seds import AUTO_CANDIDATES, SEDS, select_n_components  # noqa: E402
 

@@ -12,7 +12,7 @@ import os
 for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet, Source  # noqa: E402
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, Source  # noqa: E402
 from lfd_ros.errors import (  # noqa: E402
     BagError,
     DemonstrationError,

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfd_ros import bags
-from lfd_ros.demonstration import DemonstrationSet
+from lfd_ros.data import bags
+from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.errors import LfdError
 
 
@@ -104,7 +104,7 @@ def _command_inspect(args: argparse.Namespace) -> int:
 
 
 def _command_generate_bags(args: argparse.Namespace) -> int:
-    from lfd_ros import example_bags
+    from lfd_ros.data import example_bags
 
     for path in example_bags.generate_example_bags(Path(args.output), seed=args.seed):
         size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
@@ -113,8 +113,8 @@ def _command_generate_bags(args: argparse.Namespace) -> int:
 
 
 def _command_fit(args: argparse.Namespace) -> int:
+    from lfd_ros.data.preprocessing import Preprocessing
     from lfd_ros.pipeline import FitConfig, fit
-    from lfd_ros.preprocessing import Preprocessing
 
     config = FitConfig(
         bags=tuple(args.bags),

@@ -18,12 +18,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from lfd_ros.bags import DEFAULT_MAX_GAP, read_demonstrations
-from lfd_ros.demonstration import DemonstrationSet
+from lfd_ros.data.bags import DEFAULT_MAX_GAP, read_demonstrations
+from lfd_ros.data.demonstration import DemonstrationSet
+from lfd_ros.data.preprocessing import Preprocessing, preprocess
+from lfd_ros.evaluation.rollout import reproduction_error
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import save_model
-from lfd_ros.preprocessing import Preprocessing, preprocess
-from lfd_ros.rollout import reproduction_error
 
 ModelName = Literal["dmp", "cartesian_dmp", "seds", "gmr"]
 MODEL_NAMES: tuple[str, ...] = ("dmp", "cartesian_dmp", "seds", "gmr")
@@ -41,7 +41,7 @@ class FitConfig:
     bags : tuple of str
         Bag paths (rosbag2 folders, .mcap, .db3, .bag) or folders of bags.
     topic, joints, dims, parent_frame, child_frame, split, max_gap, marker_topic
-        How demonstrations are read (:func:`lfd_ros.bags.read_demonstrations`).
+        How demonstrations are read (:func:`lfd_ros.data.bags.read_demonstrations`).
     model : {"dmp", "cartesian_dmp", "seds", "gmr"}
         Model type.
     n_weights : int
@@ -114,7 +114,7 @@ class FitConfig:
 class FitResult:
     """A fitted model and what the fit did.
 
-    ``reproduction_error`` is :func:`lfd_ros.rollout.reproduction_error`: the mean
+    ``reproduction_error`` is :func:`lfd_ros.evaluation.rollout.reproduction_error`: the mean
     DTW-aligned distance between reproductions and demonstrations, units of the state.
     """
 

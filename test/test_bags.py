@@ -10,8 +10,8 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from lfd_ros import bags, quaternion
-from lfd_ros import conversions as conv
+from lfd_ros.data import bags, quaternion
+from lfd_ros.data import conversions as conv
 from lfd_ros.errors import (
     BagError,
     DemonstrationError,

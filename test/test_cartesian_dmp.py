@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from lfd_ros import quaternion
-from lfd_ros.demonstration import Demonstration
+from lfd_ros.data import quaternion
+from lfd_ros.data.demonstration import Demonstration
 from lfd_ros.models.cartesian_dmp import CartesianDMP, angular_velocity, rotation_vector
 
 DT = 1e-3

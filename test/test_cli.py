@@ -48,7 +48,7 @@ def test_inspect_tf_chain(capsys: pytest.CaptureFixture[str]) -> None:
 def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from lfd_ros import bags
+    from lfd_ros.data import bags
 
     assert main(["demo", "--output", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -85,7 +85,7 @@ def test_demo_reports_a_node_that_exits_early_with_its_last_lines(
 ) -> None:
     import dataclasses
 
-    from lfd_ros.example_bags import bundled_bags_dir
+    from lfd_ros.data.example_bags import bundled_bags_dir
     from lfd_ros.nodes.demo import run_scenario, scenarios
 
     arm = scenarios(bundled_bags_dir())[1]

@@ -15,14 +15,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-from lfd_ros.control import ControlSettings, ControlStep, StateSample, speed_factor
+from lfd_ros.control.plant import ClosedLoopRun, DelayedRobot, run_closed_loop
+from lfd_ros.control.prediction import CommandHistory, measurement_time
+from lfd_ros.control.safety import SafetyFilter, SafetyLimits
+from lfd_ros.control.step import ControlSettings, ControlStep, StateSample, speed_factor
+from lfd_ros.data.synthetic import PANDA_ARM_JOINTS
 from lfd_ros.models.base import MotionModel, StepResult
 from lfd_ros.models.serialization import model_from_json, model_to_json
 from lfd_ros.pipeline import FitConfig, fit
-from lfd_ros.plant import ClosedLoopRun, DelayedRobot, run_closed_loop
-from lfd_ros.prediction import CommandHistory, measurement_time
-from lfd_ros.safety import SafetyFilter, SafetyLimits
-from lfd_ros.synthetic import PANDA_ARM_JOINTS
 
 ARM_START = np.array([0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8])  # in no demonstration
 PLANAR_START = np.array([-0.13, 0.11])

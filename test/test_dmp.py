@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
 from lfd_ros.models.bases import PhaseBasis
 from lfd_ros.models.dmp import DMP

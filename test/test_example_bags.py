@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lfd_ros import bags, example_bags, synthetic
 from lfd_ros.cli import main
+from lfd_ros.data import bags, example_bags, synthetic
 
 BUNDLED = Path(__file__).resolve().parents[1] / "bags"
 EXPECTED = {  # name: (demonstrations, dimensions, rate Hz)

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import multivariate_normal
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.models import GaussianMixtureRegression, GMRDynamics, MotionModel
 
 

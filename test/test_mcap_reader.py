@@ -20,9 +20,9 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from lfd_ros import bags, example_bags
-from lfd_ros import conversions as conv
 from lfd_ros.cli import main
+from lfd_ros.data import bags, example_bags
+from lfd_ros.data import conversions as conv
 
 BUNDLED = Path(__file__).resolve().parents[1] / "bags"
 #: Topics and types of the bundled bags, as the README documents them.

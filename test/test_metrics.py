@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfd_ros.metrics import dtw_distance, rmse
+from lfd_ros.evaluation.metrics import dtw_distance, rmse
 
 
 def brute_force_dtw(a: np.ndarray, b: np.ndarray) -> float:
@@ -54,8 +54,8 @@ def test_rmse_and_bad_input() -> None:
 
 
 def test_dtw_of_long_trajectories_and_demonstrations() -> None:
-    from lfd_ros.demonstration import Demonstration
-    from lfd_ros.metrics import dtw
+    from lfd_ros.data.demonstration import Demonstration
+    from lfd_ros.evaluation.metrics import dtw
 
     rng = np.random.default_rng(7)
     a, b = rng.normal(size=(70, 2)), rng.normal(size=(55, 2))
@@ -65,7 +65,7 @@ def test_dtw_of_long_trajectories_and_demonstrations() -> None:
     demo = Demonstration(t, np.column_stack([t, t**2]))
     assert dtw_distance(demo, demo.positions) == 0.0
     # the cost matrix is processed in blocks of rows: compare with a one-block reference
-    from lfd_ros import metrics
+    from lfd_ros.evaluation import metrics
 
     x = demo.positions[::3] + 0.01
     blocked = dtw_distance(x, demo)

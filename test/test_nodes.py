@@ -22,8 +22,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from lfd_ros import conversions as conv
-from lfd_ros import synthetic
+from lfd_ros.data import conversions as conv
+from lfd_ros.data import synthetic
+from lfd_ros.data.preprocessing import Preprocessing
 from lfd_ros.errors import LfdError
 from lfd_ros.models.serialization import model_from_json, model_to_json
 from lfd_ros.nodes.generator import GeneratorNode
@@ -32,7 +33,6 @@ from lfd_ros.nodes.learner import LearnerNode
 from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
 from lfd_ros.nodes.sim_robot import SimRobotNode
 from lfd_ros.pipeline import FitConfig, fit
-from lfd_ros.preprocessing import Preprocessing
 
 ARM = list(synthetic.PANDA_ARM_JOINTS)
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]  # not a demonstrated start

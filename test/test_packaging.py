@@ -307,7 +307,7 @@ def test_import_scan_finds_lazy_and_optional_imports() -> None:
                      ("yaml", False)}
     # The executables reach lfd demo (a lazy import in lfd_ros.cli) and its plotting module.
     reached = {module_name(p) for p in reachable_files(executable_roots())}
-    assert {"lfd_ros", "lfd_ros.cli", "lfd_ros.nodes.demo", "lfd_ros.plotting",
+    assert {"lfd_ros", "lfd_ros.cli", "lfd_ros.nodes.demo", "lfd_ros.evaluation.plotting",
             "lfd_ros.nodes.generator", "lfd_ros.pipeline"} <= reached
 
 

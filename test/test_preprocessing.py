@@ -1,4 +1,4 @@
-"""Tests of lfd_ros.preprocessing."""
+"""Tests of lfd_ros.data.preprocessing."""
 
 from __future__ import annotations
 
@@ -7,9 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet, Source
-from lfd_ros.errors import DemonstrationError
-from lfd_ros.preprocessing import (
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, Source
+from lfd_ros.data.preprocessing import (
     Preprocessing,
     clean_samples,
     differentiate,
@@ -22,6 +21,7 @@ from lfd_ros.preprocessing import (
     subsample,
     trim_still,
 )
+from lfd_ros.errors import DemonstrationError
 
 RATE = 100.0
 TWO_PI = 2.0 * np.pi

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfd_ros.safety import SafetyFilter, SafetyLimits
+from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 
 
 def test_nonfinite_command_becomes_zero() -> None:

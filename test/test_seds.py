@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.optimize import approx_fprime
 from scipy.special import logsumexp
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.models import SEDS, GMRDynamics, MotionModel, select_n_components
 from lfd_ros.models.dynamical_system import demo_velocities, prepare_ds_data, safe_step
 from lfd_ros.models.gmm import GaussianMixture

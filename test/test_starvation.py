@@ -14,10 +14,10 @@ from node_processes import start, stop
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from lfd_ros.data.synthetic import PANDA_ARM_JOINTS
 from lfd_ros.models.serialization import model_to_json
 from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 from lfd_ros.pipeline import FitConfig, fit
-from lfd_ros.synthetic import PANDA_ARM_JOINTS
 
 ARM_START = np.array([0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8])  # config/sim_robot.yaml
 MAX_VELOCITY = 0.5  # config/generator.yaml

@@ -1,4 +1,4 @@
-"""Tests of lfd_ros.synthetic: reproducibility, timing, rest at the ends, common goals,
+"""Tests of lfd_ros.data.synthetic: reproducibility, timing, rest at the ends, common goals,
 shape geometry, quaternions, joint velocities and lay-out in time."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
-from lfd_ros.synthetic import (
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.synthetic import (
     FINGER_CLOSED,
     FINGER_OPEN,
     PANDA_ARM_JOINTS,

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros import quaternion
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data import quaternion
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
 from lfd_ros.models.base import MotionModel, StepResult
 from lfd_ros.models.dmp import DMP, DMPHyperparameters

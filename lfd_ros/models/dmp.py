@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.models.base import MotionModel, StepResult
 from lfd_ros.models.bases import ALPHA_X, PhaseBasis, log_phase
 from lfd_ros.models.fitting import lwr_weights, ridge_weights

@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.preprocessing import DEFAULT_WINDOW_S, UNIFORM_RTOL, differentiate, ends_together
 from lfd_ros.models.base import MotionModel, StepResult
-from lfd_ros.preprocessing import DEFAULT_WINDOW_S, UNIFORM_RTOL, differentiate, ends_together
 
 FloatArray = NDArray[np.float64]
 
@@ -79,7 +79,7 @@ def demo_velocities(demo: Demonstration) -> FloatArray:
     """Velocities of a demonstration, shape (T, D), units/s.
 
     ``demo.velocities`` when present; otherwise Savitzky–Golay derivatives
-    (:func:`lfd_ros.preprocessing.differentiate`, window ``DEFAULT_WINDOW_S``, cubic) when
+    (:func:`lfd_ros.data.preprocessing.differentiate`, window ``DEFAULT_WINDOW_S``, cubic) when
     the sampling is uniform and long enough; otherwise second-order finite differences
     over the actual times (``numpy.gradient``).
     """

@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
 from lfd_ros.models.gmm import GaussianMixture, InitMethod
 

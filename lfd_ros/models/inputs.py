@@ -2,8 +2,8 @@
 
 ``fit(demonstrations)`` takes any of
 
-* a :class:`~lfd_ros.demonstration.Demonstration`;
-* a :class:`~lfd_ros.demonstration.DemonstrationSet`, or a sequence of demonstrations (one
+* a :class:`~lfd_ros.data.demonstration.Demonstration`;
+* a :class:`~lfd_ros.data.demonstration.DemonstrationSet`, or a sequence of demonstrations (one
   skill: same dimension names);
 * raw arrays: ``fit(times, positions)`` with ``times`` (T,) in s and ``positions`` (T, D).
 
@@ -20,7 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
 
 FloatArray = NDArray[np.float64]

@@ -77,8 +77,8 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 from scipy.special import logsumexp
 
-from lfd_ros import metrics
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.evaluation import metrics
 from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
 from lfd_ros.models.gmm import GaussianMixture, InitMethod, gaussian_log_density
 from lfd_ros.models.gmr import (
@@ -752,7 +752,7 @@ def _bic(model: SEDS, data: DSData) -> float:
 
 
 def _dtw(a: FloatArray, b: FloatArray) -> float:
-    """Exact DTW distance of :mod:`lfd_ros.metrics` (``dtw_distance``, or ``dtw``)."""
+    """Exact DTW distance of :mod:`lfd_ros.evaluation.metrics` (``dtw_distance``, or ``dtw``)."""
     function = getattr(metrics, "dtw_distance", None) or metrics.dtw
     return float(function(a, b))
 

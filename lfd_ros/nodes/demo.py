@@ -45,10 +45,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from lfd_ros import bags, synthetic
-from lfd_ros import conversions as conv
+from lfd_ros.data import bags, synthetic
+from lfd_ros.data import conversions as conv
+from lfd_ros.data.example_bags import bundled_bags_dir
 from lfd_ros.errors import LfdError
-from lfd_ros.example_bags import bundled_bags_dir
+from lfd_ros.evaluation.plotting import plot_planar
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes import learner
@@ -56,7 +57,6 @@ from lfd_ros.nodes.domain import unique_domain_id
 from lfd_ros.nodes.launch import NodeProcess, stop_all
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import FitConfig, read
-from lfd_ros.plotting import plot_planar
 
 PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every C stroke
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]

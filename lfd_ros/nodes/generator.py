@@ -6,7 +6,7 @@ the ROS-free control step (:class:`lfd_ros.control.ControlStep`: the state's age
 prediction over the delay from the commands already sent, the delay-bounded tracking
 gain and slow-down, the model step — SEDS/GMR ``ẋ = f(x − x*)``; DMP phase-driven with
 phase stopping, its reference velocity plus ``tracking_gain`` times the tracking error —
-and the safety layer, :mod:`lfd_ros.safety`); publish. Within the goal tolerance it
+and the safety layer, :mod:`lfd_ros.control.safety`); publish. Within the goal tolerance it
 publishes zero once, sets ``~/motion_done`` and stops. Every tick is guarded: whatever
 fails (a malformed message, a model error), zero is published, the cause is logged and
 the node keeps running.
@@ -65,19 +65,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from lfd_ros import conversions as conv
-from lfd_ros import quaternion
-from lfd_ros.control import ControlOutput, ControlSettings, ControlStep, StateSample
+from lfd_ros.control.model_check import ModelCheckError, check_goal, dry_run, model_starts
+from lfd_ros.control.prediction import measurement_time
+from lfd_ros.control.safety import SafetyFilter, SafetyLimits
+from lfd_ros.control.step import ControlOutput, ControlSettings, ControlStep, StateSample
+from lfd_ros.data import conversions as conv
+from lfd_ros.data import quaternion
 from lfd_ros.errors import LfdError
-from lfd_ros.model_check import ModelCheckError, check_goal, dry_run, model_starts
+from lfd_ros.evaluation.rollout import reproduce
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import load_model, model_from_json
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of, subset_of
 from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
 from lfd_ros.nodes.tf_listener import TransformListener
-from lfd_ros.prediction import measurement_time
-from lfd_ros.rollout import reproduce
-from lfd_ros.safety import SafetyFilter, SafetyLimits
 
 FloatArray = NDArray[np.float64]
 OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state")

@@ -25,12 +25,12 @@ from rclpy.task import Future
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
+from lfd_ros.data.preprocessing import Preprocessing
 from lfd_ros.errors import LfdError
 from lfd_ros.models.serialization import model_to_json
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import MODEL_NAMES, OBJECTIVES, FitConfig, FitResult, fit
-from lfd_ros.preprocessing import Preprocessing
 
 STRINGS = Parameter.Type.STRING_ARRAY
 

@@ -77,8 +77,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from lfd_ros import conversions as conv
-from lfd_ros import quaternion
+from lfd_ros.data import conversions as conv
+from lfd_ros.data import quaternion
 from lfd_ros.nodes.parameters import Spec, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS
 

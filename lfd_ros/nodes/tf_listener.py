@@ -1,4 +1,4 @@
-"""A small TF listener on :mod:`lfd_ros.tf_tree`: subscribes to ``/tf`` and ``/tf_static``
+"""A small TF listener on :mod:`lfd_ros.data.tf_tree`: subscribes to ``/tf`` and ``/tf_static``
 and answers the newest pose of a tip frame in a base frame, composed along the chain.
 
 tf2_ros and tf2_msgs are not on PyPI: under a ROS installation this listener works as is;
@@ -16,9 +16,9 @@ from numpy.typing import NDArray
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from lfd_ros import conversions as conv
+from lfd_ros.data import conversions as conv
+from lfd_ros.data.tf_tree import TransformSeries, TransformTree
 from lfd_ros.errors import LfdError
-from lfd_ros.tf_tree import TransformSeries, TransformTree
 
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 TF_STATIC_QOS = QoSProfile(

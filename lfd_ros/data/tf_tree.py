@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from lfd_ros import quaternion
+from lfd_ros.data import quaternion
 from lfd_ros.errors import MissingNameError
 
 FloatArray = NDArray[np.float64]

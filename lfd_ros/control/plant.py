@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.control import ControlStep, StateSample
+from lfd_ros.control.step import ControlStep, StateSample
 
 FloatArray = NDArray[np.float64]
 

@@ -11,10 +11,10 @@ Each tick, at monotonic time ``now`` (s), with ``T`` the nominal period:
    observed. A **stalled loop** (``dt > state_timeout``: the process was not scheduled)
    → zero too: the command that stood meanwhile had no fresh feedback.
 3. **Delay** ``d = (now − t_y) + d_a``: the sample's age (from its header stamp where the
-   clocks agree, else its arrival; :func:`lfd_ros.prediction.measurement_time`) plus the
+   clocks agree, else its arrival; :func:`lfd_ros.control.prediction.measurement_time`) plus the
    robot's known actuation delay ``d_a``.
 4. **Prediction** (``delay_compensation``): ``x̂ = y + ∫_{t_y − d_a}^{now} u dt`` over the
-   commands already sent (:class:`lfd_ros.prediction.CommandHistory`).
+   commands already sent (:class:`lfd_ros.control.prediction.CommandHistory`).
 5. **Gain bound and slow-down**: the tracking gain is ``K_eff = min(K, κ / d)`` — the
    loop ``K e^{−sd} / s`` keeps a phase margin of at least ``90° − κ rad`` (61° for
    κ = 0.5) however large the delay, even if the prediction is wrong — and the motion
@@ -27,7 +27,7 @@ Each tick, at monotonic time ``now`` (s), with ``T`` the nominal period:
      compared on the near hemisphere);
    - dynamical systems (SEDS, GMR): ``v = σ f(x̂)``.
 
-7. **Safety** (:class:`lfd_ros.safety.SafetyFilter`) over ``min(dt, T)`` (a late tick
+7. **Safety** (:class:`lfd_ros.control.safety.SafetyFilter`) over ``min(dt, T)`` (a late tick
    gets no larger acceleration allowance than an on-time one). A model that raises or
    returns NaN/inf gives zero, with the reason.
 
@@ -43,9 +43,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from lfd_ros.control.prediction import CommandHistory
+from lfd_ros.control.safety import SafetyFilter
 from lfd_ros.models.base import MotionModel
-from lfd_ros.prediction import CommandHistory
-from lfd_ros.safety import SafetyFilter
 
 FloatArray = NDArray[np.float64]
 

@@ -1,7 +1,7 @@
 """The example demonstration bags shipped in ``bags/``, and the command that makes them.
 
 ``lfd generate-bags -o bags`` records synthetic, human-like demonstrations
-(:mod:`lfd_ros.synthetic`) the way a robot stack would: header stamps at the sensor rate,
+(:mod:`lfd_ros.data.synthetic`) the way a robot stack would: header stamps at the sensor rate,
 receive times a little later with jitter, a ``std_msgs/Bool`` marker that is ``True`` while
 a demonstration is being recorded, and a pause between demonstrations. Every bag is a
 rosbag2 folder (mcap, zstd chunks, metadata version 9 for Jazzy).
@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from lfd_ros import bags, synthetic
-from lfd_ros import conversions as conv
-from lfd_ros.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data import bags, synthetic
+from lfd_ros.data import conversions as conv
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 
 MARKER_TOPIC = "/demonstration_active"
 GAP_S = 1.5
@@ -87,7 +87,7 @@ def bundled_bags_dir() -> Path:
     """Folder of the bundled bags: ``bags/`` of a source checkout (or editable install),
     else ``share/lfd_ros/bags`` of a pip or colcon install."""
     candidates = [
-        Path(__file__).resolve().parents[1] / "bags",
+        Path(__file__).resolve().parents[2] / "bags",
         Path(sys.prefix) / "share/lfd_ros/bags",
     ]
     for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):

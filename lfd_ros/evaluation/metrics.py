@@ -6,7 +6,7 @@
 * :func:`rmse` — root-mean-square error on a common time grid.
 
 Both take arrays of shape (T, D) (a 1-D array is one dimension) or
-:class:`~lfd_ros.demonstration.Demonstration` objects (their positions).
+:class:`~lfd_ros.data.demonstration.Demonstration` objects (their positions).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.distance import cdist
 
-from lfd_ros.demonstration import Demonstration
+from lfd_ros.data.demonstration import Demonstration
 
 FloatArray = NDArray[np.float64]
 

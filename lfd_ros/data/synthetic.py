@@ -48,8 +48,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros import quaternion
-from lfd_ros.demonstration import Demonstration, Source
+from lfd_ros.data import quaternion
+from lfd_ros.data.demonstration import Demonstration, Source
 
 FloatArray = NDArray[np.float64]
 RngLike = np.random.Generator | int | None

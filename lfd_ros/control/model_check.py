@@ -35,7 +35,7 @@ def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray,
                upper: FloatArray, what: str = "goal") -> None:
     """Raise :class:`ModelCheckError` unless ``goal`` (D,) is finite and inside
     ``[lower, upper]`` (D,) each, ``±inf`` where a dimension is free — the workspace bounds
-    of :class:`lfd_ros.safety.SafetyFilter`)."""
+    of :class:`lfd_ros.control.safety.SafetyFilter`)."""
     g = np.asarray(goal, dtype=np.float64)
     if g.shape != (len(names),) or not np.isfinite(g).all():
         raise ModelCheckError(f"{what} needs {len(names)} finite values "

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from lfd_ros.demonstration import DemonstrationSet
+from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.models.base import MotionModel
 
 

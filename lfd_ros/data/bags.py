@@ -39,9 +39,12 @@ from rosbags.rosbag2 import Writer as Ros2Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 
-from lfd_ros import conversions as conv
-from lfd_ros import quaternion
-from lfd_ros.demonstration import Demonstration, DemonstrationSet, Source
+from lfd_ros.data import conversions as conv
+from lfd_ros.data import quaternion
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, Source
+from lfd_ros.data.preprocessing import clean_samples
+from lfd_ros.data.segmentation import split_on_gaps, split_on_markers
+from lfd_ros.data.tf_tree import TransformSeries, TransformTree
 from lfd_ros.errors import (
     BagError,
     DemonstrationError,
@@ -50,9 +53,6 @@ from lfd_ros.errors import (
     TopicNotFoundError,
     UnsupportedMessageTypeError,
 )
-from lfd_ros.preprocessing import clean_samples
-from lfd_ros.segmentation import split_on_gaps, split_on_markers
-from lfd_ros.tf_tree import TransformSeries, TransformTree
 
 FloatArray = NDArray[np.float64]
 PathLike = str | Path

@@ -1,8 +1,8 @@
 """Preprocessing of demonstrations: cleaning, resampling, smoothing, differentiation,
 trimming, alignment of end points, time normalisation and subsampling.
 
-Every function takes a :class:`~lfd_ros.demonstration.Demonstration` (or a
-:class:`~lfd_ros.demonstration.DemonstrationSet`) and returns a new one built with
+Every function takes a :class:`~lfd_ros.data.demonstration.Demonstration` (or a
+:class:`~lfd_ros.data.demonstration.DemonstrationSet`) and returns a new one built with
 ``demo.replace(...)``, so names, frame, source and label are kept and the result is
 validated again. Nothing here loops over samples in Python.
 
@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.signal import savgol_filter
 
-from lfd_ros.demonstration import Demonstration, DemonstrationSet, FloatArray
+from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, FloatArray
 from lfd_ros.errors import DemonstrationError
 
 __all__ = [

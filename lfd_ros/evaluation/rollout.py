@@ -9,8 +9,8 @@ import copy
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.demonstration import DemonstrationSet
-from lfd_ros.metrics import dtw_distance
+from lfd_ros.data.demonstration import DemonstrationSet
+from lfd_ros.evaluation.metrics import dtw_distance
 from lfd_ros.models.base import MotionModel
 
 FloatArray = NDArray[np.float64]
