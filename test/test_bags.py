@@ -15,6 +15,7 @@ from lfd_ros.data import conversions as conv
 from lfd_ros.errors import (
     BagError,
     DemonstrationError,
+    LfdError,
     MissingNameError,
     TopicNotFoundError,
     UnsupportedMessageTypeError,
@@ -304,7 +305,43 @@ def test_truncated_or_corrupt_bag(tmp_path: Path, damage: str) -> None:
         mcap_file.write_bytes(data[: len(data) // 2])
     else:
         mcap_file.write_bytes(data[:100] + bytes(range(256)) * 8 + data[2148:])
-    with pytest.raises(BagError, match=r"bag: cannot (open|read) the bag, it is truncated or"):
+    with pytest.raises(BagError, match=r"bag: cannot (open|read) the bag, it is truncated or") \
+            as error:
+        bags.read_demonstrations(folder)
+    assert isinstance(error.value.__cause__, bags.BAG_READ_ERRORS)  # the cause is kept
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_randomly_damaged_bags_are_bag_errors(tmp_path: Path, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    folder = tmp_path / "bag"
+    write_joint_bag(folder, n=300)
+    mcap_file = next(folder.glob("*.mcap"))
+    data = bytearray(mcap_file.read_bytes())
+    if seed % 2:
+        data = data[: int(rng.integers(1, len(data) - 1))]
+    else:
+        index = rng.integers(0, len(data), size=40)
+        data_array = np.frombuffer(bytes(data), dtype=np.uint8).copy()
+        data_array[index] = rng.integers(0, 256, size=40)
+        data = bytearray(data_array.tobytes())
+    mcap_file.write_bytes(bytes(data))
+    try:
+        bags.read_demonstrations(folder)
+    except LfdError:
+        pass  # a BagError naming the bag (or a typed error about what is left of it)
+
+
+def test_a_bug_while_reading_is_not_reported_as_a_corrupt_bag(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    folder = tmp_path / "bag"
+    write_joint_bag(folder, n=50)
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a bug, not a bad bag")
+
+    monkeypatch.setattr(bags, "_recording", broken)
+    with pytest.raises(AssertionError, match="a bug"):
         bags.read_demonstrations(folder)
 
 

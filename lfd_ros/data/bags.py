@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import sqlite3
+import struct
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -33,11 +35,15 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
+from rosbags.rosbag1 import ReaderError as Ros1ReaderError
 from rosbags.rosbag1 import Writer as Ros1Writer
+from rosbags.rosbag2 import ReaderError as Ros2ReaderError
 from rosbags.rosbag2 import Writer as Ros2Writer
+from rosbags.rosbag2 import storage_mcap, storage_sqlite3
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
-from rosbags.typesys import Stores, get_typestore
+from rosbags.serde import SerdeError
+from rosbags.typesys import Stores, TypesysError, get_typestore
 
 from lfd_ros.data import conversions as conv
 from lfd_ros.data import quaternion
@@ -109,6 +115,17 @@ def find_bags(path: PathLike) -> list[Path]:
     return inside
 
 
+#: What reading a truncated or corrupt bag raises: rosbags' own errors, its decompressors'
+#: (zstd, lz4: RuntimeError), sqlite3/apsw for .db3, the OS, and the value, index, struct
+#: and overflow errors of parsing cut or overwritten records (found by fuzzing the bundled
+#: bags). Anything else is a bug and is not reported as a bad bag.
+BAG_READ_ERRORS: tuple[type[BaseException], ...] = (
+    AnyReaderError, Ros1ReaderError, Ros2ReaderError, SerdeError, TypesysError,
+    # the zstd module and apsw as rosbags imports them (rosbags is pinned to 0.11)
+    storage_mcap.zstd.ZstdError, storage_sqlite3.apsw.Error, RuntimeError, sqlite3.Error,
+    OSError, EOFError, struct.error,    ValueError, IndexError, KeyError, OverflowError,
+)
+
 @contextmanager
 def open_bag(path: PathLike) -> Iterator[AnyReader]:
     """Open one bag with ``rosbags.highlevel.AnyReader``, turning its failures into
@@ -123,14 +140,14 @@ def open_bag(path: PathLike) -> Iterator[AnyReader]:
     try:
         reader = AnyReader([path], default_typestore=_ROS2_TYPESTORE)
         reader.open()
-    except Exception as err:
-        raise BagError(f"{path}: cannot open the bag, it is truncated or corrupt ({err})") from None
+    except BAG_READ_ERRORS as err:
+        raise BagError(f"{path}: cannot open the bag, it is truncated or corrupt ({err})") from err
     try:
         yield reader
     except LfdError:
         raise
-    except Exception as err:
-        raise BagError(f"{path}: cannot read the bag, it is truncated or corrupt ({err})") from None
+    except BAG_READ_ERRORS as err:
+        raise BagError(f"{path}: cannot read the bag, it is truncated or corrupt ({err})") from err
     finally:
         reader.close()
 

@@ -148,7 +148,7 @@ class JointStateSelector:
         try:
             return joint_state_to_arrays(msg, self._index)
         except MissingNameError as err:
-            raise MissingNameError(f"{self.where}: {err}") from None
+            raise MissingNameError(f"{self.where}: {err}") from err
 
 
 def pose_index(names: Sequence[str], where: str = "pose") -> list[int]:

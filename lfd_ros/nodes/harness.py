@@ -10,16 +10,17 @@ test, and waits on *conditions* (with generous timeouts) instead of sleeps:
 ...     generator = ros.add(GeneratorNode, parameter_overrides=[...])
 ...     assert ros.spin_until(lambda: generator.mode == "done", timeout=30)
 
-As a pytest fixture: ``pytest_plugins = ["lfd_ros.nodes.harness"]`` gives ``ros``.
+As a pytest fixture: ``pytest_plugins = ["lfd_ros.nodes.pytest_plugin"]`` gives ``ros``
+(:mod:`lfd_ros.nodes.pytest_plugin`; this module does not import pytest, so ``lfd demo``
+and other production code can use it).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any, TypeVar
 
-import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -108,12 +109,3 @@ class RosHarness:
     def __exit__(self, *exc: object) -> None:
         self.shutdown()
 
-
-@pytest.fixture
-def ros() -> Iterator[RosHarness]:
-    """A fresh :class:`RosHarness` per test."""
-    harness = RosHarness()
-    try:
-        yield harness
-    finally:
-        harness.shutdown()

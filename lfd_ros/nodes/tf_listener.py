@@ -62,11 +62,11 @@ class TransformListener(LatestTransforms):
         super().__init__()
         try:
             from tf2_msgs.msg import TFMessage
-        except ImportError:
+        except ImportError as err:
             raise LfdError(
                 "state_source tf needs the tf2_msgs package of a ROS 2 installation; it is "
                 "not among the PyPI wheels (use state_source pose with a PoseStamped topic)"
-            ) from None
+            ) from err
         node.create_subscription(TFMessage, "/tf", lambda m: self.add(m, False), TF_QOS)
         node.create_subscription(TFMessage, "/tf_static", lambda m: self.add(m, True),
                                  TF_STATIC_QOS)
