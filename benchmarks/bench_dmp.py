@@ -101,16 +101,17 @@ class Ours:
         return self.model.rollout(dt=DT, duration=duration).positions
 
     def start(self, y0: np.ndarray) -> None:
-        self.model.start(y0)
+        self.runner = self.model.runner()  # a fresh run; the fitted model is not changed
+        self.runner.start(y0)
         self.state = y0.copy()
 
     def step(self) -> tuple[np.ndarray, np.ndarray]:
-        result = self.model.step(self.state, DT)
+        result = self.runner.step(self.state, DT)
         self.state = result.position
         return result.position, result.velocity
 
     def set_goal(self, goal: np.ndarray) -> None:
-        self.model.set_goal(goal)
+        self.runner.set_goal(goal)
 
 
 class OursPhaseStop(Ours):

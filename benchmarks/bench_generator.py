@@ -1,6 +1,7 @@
 """Generator node timing, side by side with a plain Python loop, in one run.
 
     .venv/bin/python benchmarks/bench_generator.py [--seconds 5 --repeats 5 --chunks 20]
+    .venv/bin/python benchmarks/bench_generator.py --quick [--root OTHER_TREE]
 
 For each rate (100, 500, 1000 Hz), with a ``sim_robot`` process publishing the state at
 1 kHz to this process, one after the other under that same load:
@@ -26,11 +27,20 @@ published, which includes waiting for the next tick). Then the per-tick compute 
 7-joint DMP and of a 2-D SEDS with K = 7 (ticks called directly, 5000 each), and
 ``lfd fit`` end to end (process start to model file) on a bag of 10 demonstrations × 7
 joints × 500 Hz, median of 3.
+
+``compare`` (alone with ``--quick``: 3 repeats × 3 s): the tick inside the running node
+(500 Hz on its deadline loop, the simulator's state at 1 kHz) against the same control step
+(``ControlStep.tick``) called directly on the same loop, alternating: the node's compute
+(state → command vector, with taking the state), its whole tick (with publishing), and
+the direct call; the target is the node's tick at most 2 × the direct call. ``--root``
+measures another tree (e.g. ``git worktree add /tmp/before HEAD``) with this benchmark,
+for before and after in one session.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import signal
 import subprocess
@@ -44,13 +54,23 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+
+def _root() -> Path:
+    """The tree to measure: this checkout, or ``--root PATH`` (e.g. a worktree of an older
+    commit, to measure before and after a change with the same benchmark)."""
+    if "--root" in sys.argv:
+        return Path(sys.argv[sys.argv.index("--root") + 1]).resolve()
+    return Path(__file__).resolve().parents[1]
+
+
+ROOT = _root()
 sys.path.insert(0, str(ROOT))
 
 from rclpy.logging import LoggingSeverity  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from lfd_ros.control.step import StateSample  # noqa: E402
 from lfd_ros.data import bags, synthetic  # noqa: E402
 from lfd_ros.data import conversions as conv  # noqa: E402
 from lfd_ros.models.serialization import model_from_json, model_to_json  # noqa: E402
@@ -87,7 +107,7 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
     the plain loop, the generator on its deadline loop, then on an rclpy timer, for
     ``seconds`` each (the same background load for all, alternating so that slow drifts of
     the machine hit all three)."""
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
     sim = subprocess.Popen(
         [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
          "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -129,6 +149,109 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
     return runs
 
 
+def compare_tick(rate: float, seconds: float, repeats: int, model_json: str,
+                 domain: int) -> list[dict[str, np.ndarray]]:
+    """The tick inside the node against the same control step called directly, with a
+    ``sim_robot`` process publishing the state at 1 kHz and the velocity commands going
+    back to it; ``repeats`` × (``seconds`` of the node, ``seconds`` of the direct call),
+    alternating, both on a :class:`DeadlineLoop` at ``rate`` serving the same executor (so
+    both wake from the same sleep between ticks: a tick's cost on this machine depends on
+    it, cold caches).
+
+    Per repeat, s: ``compute`` (the node's own state → command vector time, with taking
+    the state), ``whole`` (the node's tick as called, with publishing and statistics),
+    ``latency`` (state arrival → command published), ``direct`` (``ControlStep.tick`` on
+    a copy of the node's control step, paced the same way) and ``back_to_back`` (the same
+    call 2000 times in a row, warm).
+    """
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
+    sim = subprocess.Popen(
+        [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
+         "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    runs = []
+    try:
+        with RosHarness(domain_id=domain) as ros:
+            generator = ros.add(GeneratorNode, parameter_overrides=[
+                Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
+            generator.get_logger().set_level(LoggingSeverity.WARN)
+            generator._accept_model(model_from_json(model_json), "benchmark")
+            node_tick = generator.detach_control_timer()
+            whole: list[float] = []
+
+            def timed_node_tick() -> None:
+                started = time.perf_counter()
+                node_tick()
+                whole.append(time.perf_counter() - started)
+
+            loop = DeadlineLoop(ros.executor, generator.period, timed_node_tick)
+            assert loop.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
+            control = copy.deepcopy(generator._control)
+            position = np.array([0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8])
+            direct: list[float] = []
+
+            def direct_tick() -> None:
+                now = time.monotonic()
+                sample = StateSample(position, now)
+                started = time.perf_counter()
+                output = control.tick(sample, now)
+                direct.append(time.perf_counter() - started)
+                if output.status != "moving":
+                    control.begin(StateSample(position, now), now)
+
+            def run(tick: Callable[[], None]) -> None:
+                loop.tick = tick
+                loop.reset()
+                deadline = time.monotonic() + seconds
+                while time.monotonic() < deadline:
+                    if generator.mode != "running":
+                        generator._begin()
+                    loop.spin_once()
+
+            for _ in range(repeats):
+                whole.clear()
+                direct.clear()
+                statistics = generator._statistics
+                for name in ("durations", "latencies"):
+                    setattr(statistics, name, deque(maxlen=int(rate * seconds * 2)))
+                run(timed_node_tick)
+                now = time.monotonic()
+                control.begin(StateSample(position, now), now)
+                run(direct_tick)
+                paced = np.array(direct)
+                direct.clear()
+                for _ in range(2000):
+                    direct_tick()
+                skip = 10  # the first ticks after a switch
+                runs.append({"compute": np.array(statistics.durations)[skip:],
+                             "whole": np.array(whole)[skip:],
+                             "latency": np.array(statistics.latencies)[skip:],
+                             "direct": paced[skip:], "back_to_back": np.array(direct)[skip:]})
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=30)
+    return runs
+
+
+def report_compare(rate: float, runs: list[dict[str, np.ndarray]]) -> None:
+    """Print :func:`compare_tick`'s medians over the repeats and the node / direct ratios."""
+    def stat(name: str, q: float) -> list[float]:
+        return [float(np.percentile(run[name], q)) * 1e6 for run in runs]
+
+    print(f"tick inside the node against ControlStep.tick called directly, {rate:.0f} Hz, "
+          f"DMP 7 joints, sim_robot at 1 kHz; medians over {len(runs)} repeats, µs")
+    for name, label in (("compute", "node: state → command vector"),
+                        ("whole", "node: whole tick (with publishing)"),
+                        ("latency", "node: state arrival → command published"),
+                        ("direct", "direct ControlStep.tick, same loop"),
+                        ("back_to_back", "direct ControlStep.tick, back to back")):
+        print(f"  {label:<42} p50 {median(stat(name, 50)):7.1f}  p99 {median(stat(name, 99)):7.1f}")
+    for name in ("compute", "whole"):
+        for q in (50, 99):
+            ratios = [a / b for a, b in zip(stat(name, q), stat("direct", q))]
+            print(f"  ratio {name:<8} p{q} / direct p{q}: {median(ratios):5.2f} "
+                  f"({', '.join(f'{r:.2f}' for r in ratios)})")
+
+
 CHUNK_SKIP = 2  # periods dropped at the start of each interleaved chunk
 VARIANTS = (("deadline", "generator (deadline loop)"), ("timer", "generator (rclpy timer)"))
 
@@ -168,13 +291,17 @@ def tick_compute(model_json: str, state: list[float], names: list[str], source: 
         if source == "pose":
             from geometry_msgs.msg import PoseStamped
 
-            msg = PoseStamped()
-            conv.fill_pose(msg.pose, [*state, 0.0, 0.0, 0.0, 0.0, 1.0][:7])
+            msg: object = PoseStamped()
+            conv.fill_pose(msg.pose, [*state, 0.0, 0.0, 0.0, 0.0, 1.0][:7])  # type: ignore[attr-defined]
         else:
             msg = JointState(name=names, position=state)
-        generator._on_state(msg)
+        publisher = ros.node("state_source").create_publisher(type(msg), "/joint_states", 10)
+
+        def started() -> bool:  # the state taken by the generator, the motion started
+            publisher.publish(msg)
+            return generator._begin()[0]
+        assert ros.spin_until(started, 30), "the generator got no state"
         generator._statistics = type(generator._statistics)(window=n)
-        generator._begin()
         for _ in range(n):
             if generator.mode != "running":
                 generator._begin()
@@ -233,9 +360,17 @@ def main() -> None:
     parser.add_argument("--chunks", type=int, default=20,
                         help="interleaved measurement: chunks per loop (0: none)")
     parser.add_argument("--chunk-seconds", type=float, default=0.5)
-    parser.add_argument("--parts", default="timing,tick,fit",
-                        help="comma-separated: timing (the loops), tick (direct calls), fit")
+    parser.add_argument("--parts", default="timing,tick,compare,fit",
+                        help="comma-separated: timing (the loops), tick (direct calls), "
+                        "compare (the tick in the node against the direct call), fit")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the comparison of the tick in the node with the direct "
+                        "call: 3 repeats of 3 s at 500 Hz")
+    parser.add_argument("--root", type=Path, default=ROOT,
+                        help="the tree to measure (default: this checkout)")
     args = parser.parse_args()
+    if args.quick:
+        args.parts, args.seconds = "compare", 3.0
     from lfd_ros.nodes.harness import unique_domain_id
 
     dmp_json = model_to_json(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),),
@@ -323,6 +458,11 @@ def main() -> None:
             report("SEDS K=7, 2-D", seds_json, [-0.10, 0.03], ["x", "y"], "pose")
         except ImportError as err:
             print(f"  SEDS: not available ({err})")
+    if "compare" in sections:
+        print(f"\nmeasuring {ROOT}")
+        with unique_domain_id() as domain:
+            report_compare(500.0, compare_tick(500.0, args.seconds, args.repeats, dmp_json,
+                                               domain))
     if "fit" in sections:
         times = bench_fit()
         print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "

@@ -156,7 +156,7 @@ def time_single_point(demos: DemonstrationSet, repeats: int = 20000) -> tuple[fl
     rng = np.random.default_rng(0)
     points = rng.uniform(-40, 10, size=(repeats, 2))
     results = []
-    for call in (model.regression_.predict_one, model.velocity_at):
+    for call in (model.regression_.predict_one, model.runner().velocity_at):
         best = []
         for _ in range(5):
             start = time.perf_counter()

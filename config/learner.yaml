@@ -12,10 +12,10 @@ learner:
     max_gap: 0.5             # s: a longer pause starts a new demonstration
     marker_topic: ""         # std_msgs/Bool start/stop topic for split: marker
     model_type: dmp          # dmp | cartesian_dmp | seds | gmr
-    n_weights: 50            # DMP basis functions per dimension (0 = automatic)
-    n_components: 5          # SEDS/GMR Gaussians (0 = automatic)
-    objective: mse           # SEDS: mse | likelihood
-    phase_stop_gain: 100.0   # DMP phase stopping, 1/unit^2 (0 = off)
+    n_weights: 50            # basis functions per dimension [dmp, cartesian_dmp]; 0 = automatic for dmp: DTW elbow
+    phase_stop_gain: 100.0   # phase stopping gain α_e while the robot lags, 1/unit² (0 = off) [dmp, cartesian_dmp]
+    n_components: 5          # Gaussians K [seds, gmr]; 0 = automatic for seds: BIC of the EM mixture
+    objective: mse           # fit objective: mse | likelihood [seds]
     resample_hz: 100.0       # 0 = keep the recorded rate
     smooth_window_s: 0.1     # Savitzky-Golay window (0 = no smoothing)
     trim_threshold: 0.01     # trim still start/end below this speed (0 = keep)

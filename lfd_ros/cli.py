@@ -17,6 +17,7 @@ import numpy as np
 from lfd_ros.data import bags
 from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.errors import LfdError
+from lfd_ros.models import registry
 
 
 def _format_vector(values: np.ndarray) -> str:
@@ -127,10 +128,7 @@ def _command_fit(args: argparse.Namespace) -> int:
         max_gap=args.max_gap,
         marker_topic=args.marker_topic,
         model=args.model,
-        n_weights=args.n_weights,
-        n_components=args.n_components,
-        objective=args.objective,
-        phase_stop_gain=args.phase_stop_gain,
+        hyperparameters=_hyperparameters(args),
         preprocessing=Preprocessing(
             resample_hz=args.resample_hz or None,
             smooth_window_s=args.smooth_window or None,
@@ -143,6 +141,44 @@ def _command_fit(args: argparse.Namespace) -> int:
     if args.output:
         print(f"model written to {args.output}")
     return 0
+
+
+#: Placeholder of a hyperparameter flag's value in ``lfd fit --help``, by type.
+_METAVARS: dict[type, str] = {int: "N", float: "X", str: "TEXT"}
+
+
+def _add_model_options(parser: argparse.ArgumentParser) -> None:
+    """``--model`` and one flag per hyperparameter of :mod:`lfd_ros.models.registry`.
+
+    The hyperparameter flags default to absent, so a fit uses the chosen model's registry
+    default for every flag not given (the help shows it).
+    """
+    group = parser.add_argument_group("model")
+    kinds = "; ".join(f"{m.name}: {m.description}" for m in registry.model_types())
+    group.add_argument("--model", choices=registry.model_names(), default=registry.DEFAULT_MODEL,
+                       help=_escape(f"model type ({kinds}) (default: {registry.DEFAULT_MODEL})"))
+    for hyperparameter in registry.shared_hyperparameters():
+        flag = "--" + hyperparameter.name.replace("_", "-")
+        help_text = _escape(f"{hyperparameter.help} (default: {hyperparameter.default})")
+        if hyperparameter.kind is bool:
+            group.add_argument(flag, dest=hyperparameter.name, default=argparse.SUPPRESS,
+                               action=argparse.BooleanOptionalAction, help=help_text)
+        else:
+            metavar = None if hyperparameter.choices else _METAVARS.get(hyperparameter.kind)
+            group.add_argument(flag, dest=hyperparameter.name, default=argparse.SUPPRESS,
+                               type=hyperparameter.kind, choices=hyperparameter.choices or None,
+                               metavar=metavar, help=help_text)
+
+
+def _escape(help_text: str) -> str:
+    """``help_text`` with ``%`` doubled (argparse %-formats help strings)."""
+    return help_text.replace("%", "%%")
+
+
+def _hyperparameters(args: argparse.Namespace) -> dict[str, object]:
+    """The hyperparameter flags given on the command line, by registry name."""
+    return {h.name: getattr(args, h.name) for h in registry.shared_hyperparameters()
+            if hasattr(args, h.name)}
 
 
 def _command_demo(args: argparse.Namespace) -> int:
@@ -180,16 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit = commands.add_parser("fit", help="fit a model from bags and write it as JSON")
     fit.add_argument("bags", nargs="+", help="bags (rosbag2 folders, .mcap, .db3, .bag)")
     _add_reading_options(fit)
-    group = fit.add_argument_group("model")
-    group.add_argument("--model", choices=["dmp", "cartesian_dmp", "seds", "gmr"], default="dmp")
-    group.add_argument("--n-weights", type=int, default=50,
-                       help="DMP basis functions per dimension, 0 = automatic (default: 50)")
-    group.add_argument("--n-components", type=int, default=5,
-                       help="SEDS/GMR Gaussians, 0 = automatic by BIC (default: 5)")
-    group.add_argument("--objective", choices=["mse", "likelihood"], default="mse",
-                       help="SEDS objective (default: mse)")
-    group.add_argument("--phase-stop-gain", type=float, default=100.0,
-                       help="DMP phase stopping gain, 1/unit^2, 0 = off (default: 100)")
+    _add_model_options(fit)
     group = fit.add_argument_group("preprocessing")
     group.add_argument("--resample-hz", type=float, default=100.0,
                        help="resample to this rate, 0 = keep (default: 100)")

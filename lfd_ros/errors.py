@@ -37,3 +37,13 @@ class MissingNameError(LfdError, KeyError):
 class DemonstrationError(LfdError, ValueError):
     """A demonstration's samples are invalid: empty, too short, NaN/inf, non-monotonic time,
     or arrays whose shapes do not agree."""
+
+
+class ConvergenceWarning(UserWarning):
+    """An iterative fit (EM, the SEDS optimiser) stopped before meeting its tolerance: the
+    model is usable, but may fit the demonstrations worse than it could (``converged_`` is
+    False and the fit summary says so)."""
+
+
+class VelocityWarning(UserWarning):
+    """A demonstration's recorded velocities disagree with its positions and are not used."""

@@ -10,28 +10,50 @@ bags → demonstrations → preprocessing → model → JSON model file.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
-
-import numpy as np
+from typing import Any, TypeVar
 
 from lfd_ros.data.bags import DEFAULT_MAX_GAP, read_demonstrations
 from lfd_ros.data.demonstration import DemonstrationSet
-from lfd_ros.data.preprocessing import Preprocessing, preprocess
+from lfd_ros.data.preprocessing import DEFAULT_WINDOW_S, Preprocessing, preprocess
+from lfd_ros.errors import ConvergenceWarning
 from lfd_ros.evaluation.rollout import reproduction_error
+from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import save_model
 
-ModelName = Literal["dmp", "cartesian_dmp", "seds", "gmr"]
-MODEL_NAMES: tuple[str, ...] = ("dmp", "cartesian_dmp", "seds", "gmr")
-OBJECTIVES: tuple[str, ...] = ("mse", "likelihood")
 #: ``n_weights`` / ``n_components`` value meaning "choose automatically".
-AUTO = 0
+AUTO = registry.AUTO
+
+_Config = TypeVar("_Config")
 
 
+def _hyperparameters_as_keywords(cls: type[_Config]) -> type[_Config]:
+    """Let the dataclass ``__init__`` take hyperparameters as keywords too:
+    ``FitConfig(model="seds", n_components=3)`` is
+    ``FitConfig(model="seds", hyperparameters={"n_components": 3})``."""
+    generated = cls.__init__
+    field_names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+
+    @functools.wraps(generated)
+    def init_taking_hyperparameter_keywords(
+        self: _Config, *args: Any, hyperparameters: Mapping[str, Any] | None = None,
+        **keywords: Any,
+    ) -> None:
+        named = {k: keywords.pop(k) for k in [k for k in keywords if k not in field_names]}
+        generated(self, *args, hyperparameters={**(hyperparameters or {}), **named},
+                  **keywords)
+
+    cls.__init__ = init_taking_hyperparameter_keywords  # type: ignore[method-assign]
+    return cls
+
+
+@_hyperparameters_as_keywords
 @dataclass(frozen=True)
 class FitConfig:
     """Everything one fit needs; :meth:`validate` names the first bad field.
@@ -42,21 +64,22 @@ class FitConfig:
         Bag paths (rosbag2 folders, .mcap, .db3, .bag) or folders of bags.
     topic, joints, dims, parent_frame, child_frame, split, max_gap, marker_topic
         How demonstrations are read (:func:`lfd_ros.data.bags.read_demonstrations`).
-    model : {"dmp", "cartesian_dmp", "seds", "gmr"}
-        Model type.
-    n_weights : int
-        DMP basis functions per dimension; 0 = automatic (DTW elbow).
-    n_components : int
-        SEDS / GMR Gaussians K; 0 = automatic (BIC).
-    objective : {"mse", "likelihood"}
-        SEDS objective.
-    phase_stop_gain : float
-        DMP phase stopping α_e ≥ 0 (1/unit²): ``τ ẋ = −α_x x / (1 + α_e ‖ỹ − y‖²)`` slows the
-        phase while the robot lags (0 disables it).
+    model : str
+        Model type, a name of :mod:`lfd_ros.models.registry`: "dmp", "cartesian_dmp",
+        "seds", "gmr".
+    hyperparameters : mapping of str to object
+        Hyperparameters by registry name (``n_weights``, ``phase_stop_gain``,
+        ``n_components``, ``objective`` …); those not given take the registry's defaults
+        (:meth:`model_hyperparameters`). Values for other model types are checked and
+        ignored, so one configuration can carry several types' settings. They can also be
+        given as keywords: ``FitConfig(model="seds", n_components=3)``.
     preprocessing : Preprocessing
-        Cleaning applied before fitting (SEDS and GMR also shift to a common target).
+        Cleaning applied before fitting (dynamical systems such as SEDS and GMR also shift
+        to a common target).
     output : str
         Model JSON path ("" = do not write).
+    random_state : int or None
+        Seed of the models that take one (SEDS, GMR).
     """
 
     bags: tuple[str, ...] = ()
@@ -68,46 +91,37 @@ class FitConfig:
     split: str = "gap"
     max_gap: float = DEFAULT_MAX_GAP
     marker_topic: str | None = None
-    model: str = "dmp"
-    n_weights: int = 50
-    n_components: int = 5
-    objective: str = "mse"
-    phase_stop_gain: float = 100.0
+    model: str = registry.DEFAULT_MODEL
+    hyperparameters: Mapping[str, Any] = field(default_factory=dict)
     preprocessing: Preprocessing = field(default_factory=Preprocessing)
     output: str = ""
-    random_state: int = 0
+    random_state: int | None = 0
 
     def validate(self, *, require_bags: bool = True) -> FitConfig:
-        """Raise ValueError naming the first invalid field; return self."""
+        """Raise ValueError naming the first invalid field or hyperparameter; return self."""
         if require_bags and not self.bags:
             raise ValueError("bags: at least one bag path is needed")
-        if self.model not in MODEL_NAMES:
-            raise ValueError(f"model must be one of {', '.join(MODEL_NAMES)}, got {self.model!r}")
+        registry.get(self.model)
         if self.split not in ("gap", "marker", "none"):
             raise ValueError(f"split must be gap, marker or none, got {self.split!r}")
         if self.split == "marker" and not self.marker_topic:
             raise ValueError("marker_topic: split 'marker' needs a std_msgs/Bool topic")
         if not self.max_gap > 0:
             raise ValueError(f"max_gap must be > 0 s, got {self.max_gap}")
-        for name in ("n_weights", "n_components"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"{name} must be an integer >= 1, or 0 for auto, got {value!r}")
-        if self.model == "cartesian_dmp" and self.n_weights == AUTO:
-            raise ValueError(
-                "n_weights: automatic (0) is for model dmp; give cartesian_dmp a number"
-            )
-        if self.model == "gmr" and self.n_components == AUTO:
-            raise ValueError("n_components: automatic (0) is for model seds; give gmr a number")
-        if not self.phase_stop_gain >= 0:
-            raise ValueError(f"phase_stop_gain must be >= 0, got {self.phase_stop_gain}")
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"objective must be mse or likelihood, got {self.objective!r}")
+        self.model_hyperparameters()
         return self
 
+    def model_hyperparameters(self) -> dict[str, Any]:
+        """Every hyperparameter of :attr:`model`: the given ones over the registry defaults,
+        validated (ValueError naming the hyperparameter)."""
+        return registry.validate_hyperparameters(self.model, self.hyperparameters)
+
     def replace(self, **changes: Any) -> FitConfig:
-        """A copy with fields changed."""
-        return dataclasses.replace(self, **changes)
+        """A copy with fields (or hyperparameters, by name) changed."""
+        field_names = {f.name for f in dataclasses.fields(self)}
+        named = {k: changes.pop(k) for k in [k for k in changes if k not in field_names]}
+        hyperparameters = {**changes.pop("hyperparameters", self.hyperparameters), **named}
+        return dataclasses.replace(self, hyperparameters=hyperparameters, **changes)
 
 
 @dataclass
@@ -125,16 +139,26 @@ class FitResult:
     details: dict[str, Any] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
-        """JSON-safe summary (what ``lfd fit`` prints and ``~/fit`` answers)."""
-        return {
-            "model": self.model.to_dict()["type"],
+        """JSON-safe summary (what ``lfd fit`` prints and ``~/fit`` answers): the model's
+        registered type, the data, fit time, reproduction error, the fitter's details, and,
+        when the model reports them, ``velocity_source`` (which velocities the fit used)
+        and ``converged`` (whether its optimiser converged)."""
+        model_type = registry.for_class(type(self.model))
+        summary: dict[str, Any] = {
+            "model": model_type.name if model_type else type(self.model).__name__,
             "names": list(self.model.names_),
             "demonstrations": len(self.demonstrations),
             "samples": int(sum(d.n_samples for d in self.demonstrations)),
             "fit_time_s": round(self.fit_time_s, 4),
             "reproduction_error": self.reproduction_error,
-            **self.details,
         }
+        velocity_source = getattr(self.model, "velocity_source_", None)
+        if velocity_source is not None:
+            summary["velocity_source"] = str(velocity_source)
+        converged = getattr(self.model, "converged_", None)
+        if converged is not None:
+            summary["converged"] = bool(converged)
+        return {**summary, **self.details}
 
     def summary_text(self) -> str:
         """One line per item of :meth:`summary`."""
@@ -155,77 +179,36 @@ def read(config: FitConfig) -> DemonstrationSet:
         marker_topic=config.marker_topic,
     )
     preprocessing = config.preprocessing
-    if config.model in ("seds", "gmr") and preprocessing.shift_to == "none":
+    if registry.get(config.model).common_target and preprocessing.shift_to == "none":
         preprocessing = dataclasses.replace(preprocessing, shift_to="mean")
     return preprocess(demos, preprocessing)
 
 
-def _fit_dmp(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
-    from lfd_ros.models.dmp import DMP
-
-    details: dict[str, Any] = {}
-    n_weights = config.n_weights
-    if n_weights == AUTO:
-        from lfd_ros.models.selection import select_n_weights
-
-        selection = select_n_weights(demos)
-        n_weights = selection.n_weights
-        details["n_weights_selected"] = n_weights
-    model = DMP(n_weights=n_weights, alpha_phase_stop=config.phase_stop_gain)
-    return model.fit(demos), details
-
-
-def _fit_cartesian_dmp(
-    config: FitConfig, demos: DemonstrationSet
-) -> tuple[MotionModel, dict[str, Any]]:
-    from lfd_ros.models.cartesian_dmp import CartesianDMP
-
-    model = CartesianDMP(n_weights=config.n_weights, alpha_phase_stop=config.phase_stop_gain)
-    return model.fit(demos), {}
-
-
-def _fit_seds(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
-    from lfd_ros.models.seds import AUTO_CANDIDATES, SEDS, select_n_components
-
-    details: dict[str, Any] = {}
-    if config.n_components == AUTO:  # K by the BIC of the EM mixture of [x; ẋ]
-        model, _ = select_n_components(demos, candidates=AUTO_CANDIDATES, criterion="gmm_bic",
-                                       objective=config.objective,
-                                       random_state=config.random_state)
-        details["n_components_selected"] = model.n_components_
-    else:
-        model = SEDS(n_components=config.n_components, objective=config.objective,
-                     random_state=config.random_state)
-        model.fit(demos)
-    certificate = getattr(model, "certificate_", None)
-    if certificate is not None:
-        details["certificate_max_eigenvalue"] = float(np.max(certificate))
-        details["certified"] = bool(np.max(certificate) < 0)
-    return model, details
-
-
-def _fit_gmr(config: FitConfig, demos: DemonstrationSet) -> tuple[MotionModel, dict[str, Any]]:
-    from lfd_ros.models.gmr import GMRDynamics
-
-    model = GMRDynamics(n_components=config.n_components, random_state=config.random_state)
-    return model.fit(demos), {}
-
-
-FITTERS: dict[str, Callable[[FitConfig, DemonstrationSet], tuple[MotionModel, dict[str, Any]]]] = {
-    "dmp": _fit_dmp,
-    "cartesian_dmp": _fit_cartesian_dmp,
-    "seds": _fit_seds,
-    "gmr": _fit_gmr,
-}
+def _preprocessing_velocity_source(preprocessing: Preprocessing) -> str:
+    """What the fit's velocities were when :func:`preprocess` differentiated."""
+    window = (DEFAULT_WINDOW_S if preprocessing.smooth_window_s is None
+              else preprocessing.smooth_window_s)
+    return f"savitzky_golay (preprocessing, window {window:g} s)"
 
 
 def fit(config: FitConfig) -> FitResult:
-    """Run the pipeline: read, preprocess, fit, and write ``config.output`` if set."""
+    """Run the pipeline: read, preprocess, fit with the model type's registered fitter, and
+    write ``config.output`` if set. Warns (:class:`ConvergenceWarning`) when the model
+    reports that its fit did not converge."""
     config.validate()
+    model_type = registry.get(config.model)
+    hyperparameters = config.model_hyperparameters()
     demos = read(config)
     started = time.perf_counter()
-    model, details = FITTERS[config.model](config, demos)
+    model, details = model_type.fitter(model_type, hyperparameters, demos, config.random_state)
     fit_time = time.perf_counter() - started
+    if getattr(model, "converged_", None) is False:
+        warnings.warn(f"model {config.model}: the fit did not converge (see its converged_ "
+                      "and the fit summary)", ConvergenceWarning, stacklevel=2)
+    if config.preprocessing.differentiate and hasattr(model, "velocity_source_"):
+        # preprocess() replaced the recorded velocities: the model saw only estimates
+        details = {"velocity_source": _preprocessing_velocity_source(config.preprocessing),
+                   **details}
     result = FitResult(model, demos, fit_time, reproduction_error(model, demos), details)
     if config.output:
         save_model(model, Path(config.output))

@@ -58,12 +58,13 @@ def test_online_new_goal_is_reached_with_unit_quaternions(
     goal = demo.positions[-1].copy()
     goal[:3] += [0.1, -0.05, 0.02]
     goal[3:] = quaternion.multiply(quaternion.exp([0.0, 0.0, 0.3]), goal[3:])
-    model.start(demo.positions[0])
+    runner = model.runner()
+    runner.start(demo.positions[0])
     state, norms = demo.positions[0], []
     for k in range(4000):
         if k == 300:
-            model.set_goal(goal)
-        result = model.step(state, DT)
+            runner.set_goal(goal)
+        result = runner.step(state, DT)
         state = result.position
         norms.append(np.linalg.norm(state[3:]))
         if result.done:
@@ -72,9 +73,9 @@ def test_online_new_goal_is_reached_with_unit_quaternions(
     np.testing.assert_allclose(norms, 1.0, atol=1e-12)
     np.testing.assert_allclose(state[:3], goal[:3], atol=1e-3)
     assert angle_between(state[3:], goal[3:]) < 2e-3
-    twist = model.twist
+    twist = runner.twist
     assert twist.shape == (6,) and np.abs(twist).max() < 0.1
-    model.set_goal(model.goal_)
+    np.testing.assert_array_equal(model.goal, model.goal_)  # the run's goal, not the model's
 
 
 def test_generalises_to_a_new_orientation_goal(model: CartesianDMP, demo: Demonstration) -> None:
@@ -120,6 +121,33 @@ def test_bad_input(demo: Demonstration) -> None:
         CartesianDMP().fit(pose_demo(angle=3.5))
     model = CartesianDMP(10).fit(demo)
     with pytest.raises(ValueError, match="goal"):
-        model.set_goal([0, 0, 0, 0, 0, 0, 0])
+        model.runner().set_goal([0, 0, 0, 0, 0, 0, 0])
+    with pytest.raises(RuntimeError, match="start"):
+        model.runner().step(demo.positions[0], DT)
+    with pytest.raises(ValueError, match="not fitted"):
+        CartesianDMP().runner()
     with pytest.raises(ValueError, match="n_weights"):
         CartesianDMP(0).fit(demo)
+
+
+def test_runners_are_independent_and_leave_the_model_unchanged(
+    model: CartesianDMP, demo: Demonstration
+) -> None:
+    before = json.dumps(model.to_dict())
+    goal = demo.positions[-1].copy()
+    goal[3:] = quaternion.multiply(quaternion.exp([0.2, 0.0, -0.1]), goal[3:])
+    moved, plain = model.runner(), model.runner()
+    moved.set_goal(goal)
+    moved.start(demo.positions[0], np.zeros(6), tau=1.5 * model.tau_)
+    plain.start(demo.positions[0])
+    state = demo.positions[0]
+    for _ in range(1500):
+        moved.step(state, DT)
+        state = plain.step(state, DT).position
+    assert json.dumps(model.to_dict()) == before
+    np.testing.assert_array_equal(plain.goal, model.goal_)
+    np.testing.assert_allclose(moved.goal, goal, atol=1e-15)  # renormalised
+    assert moved.tau == 1.5 * model.tau_ and plain.tau == model.tau_
+    # the undisturbed run is the offline rollout
+    reference = model.rollout(dt=DT, duration=1500 * DT)
+    np.testing.assert_allclose(state, reference.positions[-1], atol=1e-9)

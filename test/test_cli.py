@@ -153,6 +153,10 @@ def test_the_demo_does_not_import_pytest() -> None:
         (["inspect", str(BUNDLED / "reach_3d"), "--topic", "/tf"],
          "needs a parent and a child frame"),
         (["inspect", str(BUNDLED / "arm_7dof"), "--split", "marker"], "needs marker_topic"),
+        (["fit", str(BUNDLED / "reach_3d"), "--model", "cartesian_dmp", "--n-weights", "0"],
+         "n_weights: automatic (0) is for model dmp; give cartesian_dmp a number in [1, "),
+        (["fit", str(BUNDLED / "planar_c_shape"), "--model", "seds", "--n-components", "-2"],
+         "n_components must be an integer in [1, 100], or 0 for automatic, got -2"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(

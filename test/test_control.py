@@ -15,12 +15,15 @@ from typing import Any
 import numpy as np
 import pytest
 
+from lfd_ros.control.model_check import ModelCheckError, dry_run, model_starts
 from lfd_ros.control.plant import ClosedLoopRun, DelayedRobot, run_closed_loop
 from lfd_ros.control.prediction import CommandHistory, measurement_time
 from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 from lfd_ros.control.step import ControlSettings, ControlStep, StateSample, speed_factor
+from lfd_ros.control.tracking import ReferenceTracking, StateFeedback
 from lfd_ros.data.synthetic import PANDA_ARM_JOINTS
-from lfd_ros.models.base import MotionModel, StepResult
+from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.models.base import MotionModel, MotionRunner, StepResult
 from lfd_ros.models.serialization import model_from_json, model_to_json
 from lfd_ros.pipeline import FitConfig, fit
 
@@ -224,12 +227,12 @@ def test_dmp_phase_holds_while_the_state_is_stale() -> None:
     control.begin(StateSample(ARM_START, 0.0), 0.0)
     for k in range(1, 21):
         control.tick(StateSample(ARM_START, k * PERIOD), k * PERIOD)
-    phase = control.model.phase  # type: ignore[attr-defined]
+    phase = control.runner.phase  # type: ignore[attr-defined]
     for k in range(21, 200):  # the last sample ages past the timeout and stays old
         output = control.tick(StateSample(ARM_START, 20 * PERIOD), k * PERIOD)
     assert output.status == "stale"
     age_at_timeout = 0.15 / PERIOD
-    assert control.model.phase >= phase * 0.99 ** age_at_timeout  # type: ignore[attr-defined]
+    assert control.runner.phase >= phase * 0.99 ** age_at_timeout  # type: ignore[attr-defined]
     resumed = control.tick(StateSample(ARM_START, 200 * PERIOD), 200 * PERIOD)
     assert resumed.status == "moving"
     # The first command after the pause: one acceleration step from zero.
@@ -258,14 +261,11 @@ def test_converges_with_measurement_noise(kind: str) -> None:
     assert_safe(kind, control, run)
 
 
-class _Failing(MotionModel):
-    """A model that raises, or returns NaN, from its n-th step on."""
+class _FailingRunner(MotionRunner):
+    """A run that raises, or returns NaN, from its 4th step on."""
 
-    state_feedback = True
-
-    def __init__(self, mode: str) -> None:
-        self.names_ = ("x", "y")
-        self.mode = mode
+    def __init__(self, model: _Failing) -> None:
+        self.model = model
         self.steps = 0
 
     @property
@@ -275,18 +275,39 @@ class _Failing(MotionModel):
     def set_goal(self, goal: np.ndarray) -> None:
         pass
 
+    @property
+    def started(self) -> bool:
+        return True
+
     def start(self, state: np.ndarray, velocity: np.ndarray | None = None) -> None:
         self.steps = 0
 
     def step(self, state: np.ndarray, dt: float) -> StepResult:
         self.steps += 1
-        if self.steps > 3 and self.mode == "raise":
+        if self.steps > 3 and self.model.mode == "raise":
             raise ZeroDivisionError("float division by zero")
         bad = math.nan if self.steps > 3 else 0.1
         return StepResult(state + bad * dt, np.array([bad, bad]), False)
 
     def velocity_at(self, state: np.ndarray) -> np.ndarray:
         return np.zeros(2)
+
+
+class _Failing(MotionModel):
+    """A model whose runs raise, or return NaN, from their 4th step on."""
+
+    state_feedback = True
+
+    def __init__(self, mode: str) -> None:
+        self.names_ = ("x", "y")
+        self.mode = mode
+
+    @property
+    def goal(self) -> np.ndarray:
+        return np.zeros(2)
+
+    def runner(self) -> _FailingRunner:
+        return _FailingRunner(self)
 
     def to_dict(self) -> dict[str, Any]:
         return {}
@@ -316,3 +337,78 @@ def test_nan_state_gives_zero() -> None:
     output = control.tick(StateSample(np.array([np.nan, 0.0]), PERIOD), PERIOD)
     assert output.status == "invalid" and not output.command.any()
     assert output.reference is not None and np.isfinite(output.reference).all()
+
+
+# --------------------------------------------------------------------- runner and law
+
+
+def test_the_tracking_law_is_chosen_per_model() -> None:
+    arm, planar = controller("arm"), controller("planar")
+    assert isinstance(arm.law, ReferenceTracking) and isinstance(planar.law, StateFeedback)
+    arm.quaternion = [0, 1, 2, 3]  # the law follows the state's quaternion indices
+    assert isinstance(arm.law, ReferenceTracking) and arm.law.quaternion == [0, 1, 2, 3]
+    safety = SafetyFilter(SafetyLimits(**PLANAR_LIMITS), 2)  # type: ignore[arg-type]
+    planar.swap(_Failing("nan"), safety)  # another model: its own law and runner
+    assert isinstance(planar.law, StateFeedback)
+    assert isinstance(planar.runner, _FailingRunner)
+
+
+def test_reference_tracking_closes_the_loop_and_state_feedback_passes_the_field() -> None:
+    result = StepResult(np.array([1.0, 2.0]), np.array([0.5, -0.5]), False)
+    state = np.array([0.5, 2.5])
+    np.testing.assert_allclose(ReferenceTracking().velocity(result, state, 0.5, 2.0),
+                               0.5 * result.velocity + 2.0 * (result.position - state))
+    np.testing.assert_allclose(StateFeedback().velocity(result, state, 0.5, 2.0),
+                               0.5 * result.velocity)
+    q = np.array([0.0, 0.0, 0.0, 1.0])  # q and −q: the error is taken on the near side
+    near = ReferenceTracking([0, 1, 2, 3]).velocity(StepResult(q, np.zeros(4), False), -q,
+                                                    1.0, 1.0)
+    np.testing.assert_allclose(near, np.zeros(4))
+
+
+def test_a_closed_loop_leaves_the_fitted_model_unchanged() -> None:
+    control, run = closed_loop("arm", state_delay=0.02, duration=3.0)
+    assert run.times and control.runner.started
+    assert control.model.to_dict() == model("arm").to_dict()
+
+
+def test_set_goal_steers_the_run_and_is_dropped_for_another_model() -> None:
+    control = controller("planar")
+    goal = control.model.goal + np.array([0.02, -0.01])
+    control.set_goal(goal)
+    np.testing.assert_array_equal(control.goal, goal)
+    np.testing.assert_array_equal(control.model.goal, model("planar").goal)  # not the model
+    robot = DelayedRobot(PLANAR_START, seed=3)
+    run = run_closed_loop(control, robot, 60.0)
+    assert run.done_at is not None
+    assert np.linalg.norm(run.array("positions")[-1] - goal) < 5e-3
+    with pytest.raises(ValueError, match="goal"):
+        control.set_goal(np.array([np.nan, 0.0]))
+    same = control.runner
+    control.swap(control.model, control.safety)  # new limits only: the run carries on
+    assert control.runner is same
+    np.testing.assert_array_equal(control.goal, goal)
+    control.swap(model("planar"), control.safety)  # another model: its own goal
+    assert control.runner is not same and not control.runner.started
+    np.testing.assert_array_equal(control.goal, control.model.goal)
+
+
+def test_reproduce_and_dry_run_use_fresh_runners() -> None:
+    control = controller("arm")
+    control.begin(StateSample(ARM_START, 0.0), 0.0)
+    for k in range(1, 51):
+        control.tick(StateSample(ARM_START, k * PERIOD), k * PERIOD)
+    phase, before = control.runner.phase, control.model.to_dict()  # type: ignore[attr-defined]
+    goal = control.model.goal + 0.05
+    _, path, done = reproduce(control.model, ARM_START, 0.01, goal=goal)
+    assert done and np.abs(path[-1] - goal).max() < 2e-3
+    _, plain, _ = reproduce(control.model, ARM_START, 0.01)
+    assert np.abs(plain[-1] - control.model.goal).max() < 2e-3
+    dry_run(control.model, model_starts(control.model, ARM_START), PERIOD)
+    # the running control step and the fitted model are untouched
+    assert control.runner.phase == phase  # type: ignore[attr-defined]
+    assert control.model.to_dict() == before
+    with pytest.raises(ModelCheckError, match="NaN/inf at tick 4"):
+        dry_run(_Failing("nan"), [np.ones(2)], PERIOD)
+    with pytest.raises(ModelCheckError, match="ZeroDivisionError"):
+        dry_run(_Failing("raise"), [np.ones(2)], PERIOD)

@@ -46,18 +46,22 @@ def rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
 
 
-def run_online(model: DMP, state0: np.ndarray, steps: int, dt: float = DT) -> dict:
-    """Closed loop with a perfect tracker: the measured state is the previous reference."""
-    model.start(state0)
+def run_online(model: DMP, state0: np.ndarray, steps: int, dt: float = DT,
+               tau: float | None = None) -> dict:
+    """Closed loop with a perfect tracker (the measured state is the previous reference),
+    on a fresh runner (returned as ``runner``)."""
+    runner = model.runner()
+    runner.start(state0, tau=tau)
     state = state0.copy()
     positions, velocities, dones = [state0], [np.zeros_like(state0)], []
     for _ in range(steps):
-        result = model.step(state, dt)
+        result = runner.step(state, dt)
         state = result.position
         positions.append(result.position)
         velocities.append(result.velocity)
         dones.append(result.done)
-    return {"y": np.array(positions), "v": np.array(velocities), "done": dones}
+    return {"y": np.array(positions), "v": np.array(velocities), "done": dones,
+            "runner": runner}
 
 
 # ---------------------------------------------------------------- accuracy
@@ -199,13 +203,13 @@ def test_temporal_scaling(model: DMP) -> None:
     assert slow.times[-1] == pytest.approx(2 * model.tau_)
     np.testing.assert_allclose(slow.positions, fine.positions, atol=1e-10)
     np.testing.assert_allclose(slow.velocities, fine.velocities / 2, atol=1e-8)
-    # online: the same through the tau attribute
-    model.tau = 2 * model.tau_
-    try:
-        online = run_online(model, model.start_, 2000)
-    finally:
-        model.tau = model.tau_
+    # online: the same through the runner's tau
+    online = run_online(model, model.start_, 2000, tau=2 * model.tau_)
     np.testing.assert_allclose(online["y"], slow.positions, atol=1e-9)
+    runner = model.runner()
+    runner.tau = 2 * model.tau_
+    runner.start(model.start_)
+    np.testing.assert_array_equal(runner.step(model.start_, DT).position, online["y"][1])
 
 
 # ---------------------------------------------------------------- online features
@@ -213,15 +217,16 @@ def test_temporal_scaling(model: DMP) -> None:
 
 def test_goal_change_mid_motion_keeps_acceleration_continuous(model: DMP) -> None:
     shift = np.array([0.2, -0.2])
-    model.start(model.start_)
+    runner = model.runner()
+    runner.start(model.start_)
     state = model.start_.copy()
     accelerations = []
     velocity = np.zeros(2)
     for k in range(2500):
         if k == 500:
-            model.set_goal(model.goal_ + shift)
-            np.testing.assert_allclose(model.filtered_goal, model.goal_)  # filtered, not yet
-        result = model.step(state, DT)
+            runner.set_goal(model.goal_ + shift)
+            np.testing.assert_allclose(runner.filtered_goal, model.goal_)  # filtered, not yet
+        result = runner.step(state, DT)
         accelerations.append((result.velocity - velocity) / DT)
         velocity, state = result.velocity, result.position
     accelerations = np.array(accelerations)
@@ -231,41 +236,44 @@ def test_goal_change_mid_motion_keeps_acceleration_continuous(model: DMP) -> Non
     assert jumps[495:505].max() < 3 * jumps[400:490].max()
     np.testing.assert_allclose(state, model.goal_ + shift, atol=1e-3)
     assert result.done
-    model.set_goal(model.goal_)
+    np.testing.assert_array_equal(runner.goal, model.goal_ + shift)
+    np.testing.assert_array_equal(model.goal, model.goal_)  # the run's goal, not the model's
 
 
 def test_start_from_measured_state_and_velocity(model: DMP) -> None:
     start = np.array([0.3, -0.2])
     velocity = np.array([0.5, 0.1])
-    model.start(start, velocity)
-    result = model.step(start, DT)
+    runner = model.runner()
+    runner.start(start, velocity)
+    result = runner.step(start, DT)
     np.testing.assert_allclose(result.position, start + velocity * DT, atol=1e-5)
-    np.testing.assert_allclose(model.velocity_at(start), result.velocity)
+    np.testing.assert_allclose(runner.velocity_at(start), result.velocity)
     reference = model.rollout(dt=DT, duration=DT, start=start, start_velocity=velocity)
     np.testing.assert_allclose(result.position, reference.positions[-1], atol=1e-12)
 
 
 def test_phase_stopping_holds_the_phase_while_the_robot_is_held(demo: Demonstration) -> None:
     model = DMP(50, alpha_phase_stop=1e6).fit(demo)
-    model.start(demo.start)
+    runner = model.runner()
+    runner.start(demo.start)
     held = demo.start.copy()
     for _ in range(500):
-        model.step(held, DT)  # the robot does not move
-    assert model.phase > 0.8  # undisturbed it would be exp(−4.6 · 0.5) ≈ 0.1
-    state, steps, result = model.position, 0, None
+        runner.step(held, DT)  # the robot does not move
+    assert runner.phase > 0.8  # undisturbed it would be exp(−4.6 · 0.5) ≈ 0.1
+    state, steps, result = runner.position, 0, None
     while steps < 5000:  # released: it completes and reaches the goal
-        result = model.step(state, DT)
+        result = runner.step(state, DT)
         state = result.position
         steps += 1
         if result.done:
             break
     assert result is not None and result.done
     np.testing.assert_allclose(state, demo.goal, atol=1e-3)
-    free = DMP(50).fit(demo)
+    free = DMP(50).fit(demo).runner()
     free.start(demo.start)
     for _ in range(500):
         free.step(held, DT)
-    assert free.phase == pytest.approx(math.exp(-free.params_.alpha_x * 0.5), rel=1e-9)
+    assert free.phase == pytest.approx(math.exp(-model.params_.alpha_x * 0.5), rel=1e-9)
 
 
 def test_forcing_is_exactly_zero_at_and_after_the_end(model: DMP) -> None:
@@ -274,8 +282,8 @@ def test_forcing_is_exactly_zero_at_and_after_the_end(model: DMP) -> None:
     assert (model.forcing(after) == 0.0).all()
     assert np.abs(model.forcing(np.exp(-alpha_x * np.array([0.5, 0.9])))).max() > 0
     run = run_online(model, model.start_, 3000)
-    assert model.phase < math.exp(-alpha_x)
-    np.testing.assert_array_equal(model.attractor, model.goal_)  # e = g exactly: no drift
+    assert run["runner"].phase < math.exp(-alpha_x)
+    np.testing.assert_array_equal(run["runner"].attractor, model.goal_)  # e = g: no drift
     tail = run["y"][1000:]
     distance = np.abs(tail - model.goal_).max(axis=1)
     assert distance[-1] < 1e-9 and distance[-1] <= distance[0]
@@ -380,38 +388,41 @@ def test_bad_hyperparameters(parameter: str, value: object) -> None:
 
 
 def test_bad_tau_dt_and_states(model: DMP) -> None:
+    runner = model.runner()
     for tau in (0.0, -1.0, math.inf, math.nan):
         with pytest.raises(ValueError, match="tau"):
             model.rollout(tau=tau)
         with pytest.raises(ValueError, match="tau"):
-            model.tau = tau
+            runner.tau = tau
         with pytest.raises(ValueError, match="tau"):
-            model.start(model.start_, tau=tau)
-    assert model.tau == model.tau_
+            runner.start(model.start_, tau=tau)
+    assert runner.tau == model.tau_
     with pytest.raises(ValueError, match="state"):
-        model.start([0.0, 0.0, 0.0])
+        runner.start([0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="goal"):
-        model.set_goal([np.nan, 0.0])
-    model.start(model.start_)
+        runner.set_goal([np.nan, 0.0])
+    runner.start(model.start_)
     with pytest.raises(ValueError, match="dt"):
-        model.step(model.start_, 0.0)
+        runner.step(model.start_, 0.0)
     with pytest.raises(ValueError, match="state"):
-        model.step(np.zeros(3), DT)
+        runner.step(np.zeros(3), DT)
     with pytest.raises(ValueError, match="times"):
         model.rollout(times=[0.0, 0.2, 0.1])
     with pytest.raises(ValueError, match="phase"):
         model.forcing([0.5, -1.0])
     with pytest.raises(RuntimeError, match="start"):
-        DMP.from_dict(model.to_dict()).step(model.start_, DT)
+        DMP.from_dict(model.to_dict()).runner().step(model.start_, DT)
     with pytest.raises(ValueError, match="not fitted"):
         DMP().rollout()
+    with pytest.raises(ValueError, match="not fitted"):
+        DMP().runner()
 
 
 def test_phase_stopping_rejects_nan_states(demo: Demonstration) -> None:
-    model = DMP(10, alpha_phase_stop=10.0).fit(demo)
-    model.start(demo.start)
+    runner = DMP(10, alpha_phase_stop=10.0).fit(demo).runner()
+    runner.start(demo.start)
     with pytest.raises(ValueError, match="NaN"):
-        model.step(np.array([np.nan, 0.0]), DT)
+        runner.step(np.array([np.nan, 0.0]), DT)
 
 
 # ---------------------------------------------------------------- number of bases
@@ -439,14 +450,50 @@ def test_select_n_weights_by_dtw_elbow(demo: Demonstration) -> None:
     assert selection.scores[chosen] < 0.05 * selection.scores[0]
 
 
-def test_a_copy_mid_motion_runs_on_its_own(model: DMP) -> None:
+def test_a_copy_of_a_runner_mid_motion_runs_on_its_own(model: DMP) -> None:
     import copy
 
-    model.start(model.start_)
+    runner = model.runner()
+    runner.start(model.start_)
     for _ in range(300):
-        result = model.step(model.position, DT)
-    twin = copy.deepcopy(model)
-    a = [model.step(model.position, DT).position for _ in range(200)]
+        result = runner.step(runner.position, DT)
+    twin = copy.deepcopy(runner)  # plain arrays and floats: nothing to rebuild
+    a = [runner.step(runner.position, DT).position for _ in range(200)]
     b = [twin.step(twin.position, DT).position for _ in range(200)]
     np.testing.assert_array_equal(a, b)
     assert result.position.shape == (2,)
+
+
+@pytest.mark.parametrize("formulation", ["ijspeert2013", "pastor2009"])
+def test_running_leaves_the_fitted_model_unchanged(
+    demo: Demonstration, formulation: str
+) -> None:
+    model = DMP(20, formulation=formulation, alpha_phase_stop=10.0).fit(demo)
+    before = json.dumps(model.to_dict())
+    offline = model.rollout()
+    runner = model.runner()
+    runner.tau = 2 * model.tau_
+    runner.set_goal(model.goal_ + 0.3)
+    runner.start(model.start_ + 0.1, np.ones(2))
+    for k in range(700):
+        if k == 100:
+            runner.set_goal(model.goal_ - 0.2)
+        runner.step(runner.position, 4 * DT)
+    assert json.dumps(model.to_dict()) == before
+    np.testing.assert_array_equal(model.goal, model.goal_)
+    np.testing.assert_array_equal(model.rollout().positions, offline.positions)
+
+
+def test_two_runners_of_one_model_are_independent(model: DMP) -> None:
+    alone = run_online(model, model.start_, 400)["y"]
+    first, second = model.runner(), model.runner()
+    first.start(model.start_)
+    second.start(model.start_ + 0.05)
+    second.set_goal(model.goal_ + 0.1)
+    interleaved = [model.start_]
+    for _ in range(400):  # ticks of the two runs alternate
+        interleaved.append(first.step(interleaved[-1], DT).position)
+        second.step(second.position, DT)
+    np.testing.assert_array_equal(np.array(interleaved), alone)
+    np.testing.assert_array_equal(first.goal, model.goal_)
+    assert not np.array_equal(first.position, second.position)

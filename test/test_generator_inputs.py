@@ -128,11 +128,13 @@ def test_goal_outside_the_joint_limits_is_refused(ros: RosHarness) -> None:
     assert ros.wait_for_subscribers(publisher)
     publisher.publish(Float64MultiArray(data=[10.0] * 7))
     ros.spin_until(robot.publishing(lambda: False), 1.0)
-    np.testing.assert_array_equal(generator.model.goal, goal)
+    assert generator._control is not None
+    np.testing.assert_array_equal(generator._control.goal, goal)  # the run's goal
     inside = list(goal + 0.05)
     publisher.publish(Float64MultiArray(data=inside))
     assert ros.spin_until(robot.publishing(
-        lambda: np.allclose(generator.model.goal, inside)), 30)  # type: ignore[union-attr]
+        lambda: np.allclose(generator._control.goal, inside)), 30)  # type: ignore[union-attr]
+    np.testing.assert_array_equal(generator.model.goal, goal)  # the fitted model is not changed
 
 
 def test_a_model_that_raises_mid_motion_gives_zero_and_the_node_lives_on(
@@ -144,7 +146,11 @@ def test_a_model_that_raises_mid_motion_gives_zero_and_the_node_lives_on(
     def broken(state: Any, dt: float) -> Any:
         raise ZeroDivisionError("float division by zero")
 
-    generator.model.step = broken  # type: ignore[method-assign]
+    class BrokenRunner:  # the run the control step ticks
+        step = staticmethod(broken)
+
+    assert generator._control is not None
+    generator._control.runner = BrokenRunner()  # type: ignore[assignment]
     assert ros.spin_until(robot.publishing(lambda: not commands.values()[-1].any()), 30)
     assert "ZeroDivisionError" in generator.hold_reason
     count = len(commands.messages)

@@ -123,7 +123,8 @@ def test_gmr_dynamics_fits_the_demonstrated_velocities() -> None:
     v = np.vstack([d.velocities for d in demos])
     error = np.sqrt(np.mean(np.sum((model.velocity_field(x) - v) ** 2, axis=1)))
     assert error < 0.2 * np.sqrt(np.mean(np.sum(v**2, axis=1)))
-    single = np.array([model.velocity_at(p) for p in x[::25]])
+    runner = model.runner()
+    single = np.array([runner.velocity_at(p) for p in x[::25]])
     assert np.allclose(single, model.velocity_field(x[::25]), atol=1e-9)
 
 

@@ -76,7 +76,7 @@ def test_certificate_holds_on_random_demonstrations(seed, d, k, objective, init)
     assert np.allclose(a, model.A_, rtol=1e-6, atol=1e-9 * np.abs(a).max())
     points = model.goal + rng.standard_normal((200, d)) * 10.0 ** rng.uniform(-3, 3, (200, 1))
     assert (lyapunov_derivative(model, points) < 0).all()
-    assert np.allclose(model.velocity_at(model.goal), 0.0, atol=1e-12)
+    assert np.allclose(model.runner().velocity_at(model.goal), 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("d", [2, 3])
@@ -179,8 +179,8 @@ def test_velocities_are_estimated_when_missing() -> None:
         assert estimate.shape == b.velocities.shape
         assert np.allclose(estimate, b.velocities, atol=0.05 * np.abs(b.velocities).max())
     uneven = without[0].replace(times=without[0].times ** 1.1)
-    assert np.allclose(demo_velocities(uneven),
-                       np.gradient(uneven.positions, uneven.times, axis=0))
+    assert np.allclose(demo_velocities(uneven),  # non-uniform: gradient over the times
+                       np.gradient(uneven.positions, uneven.times, axis=0, edge_order=2))
     assert SEDS(2, random_state=0, **FAST).fit(without).certified
 
 
@@ -206,10 +206,11 @@ def test_step_cannot_overshoot_even_with_a_huge_tick() -> None:
     model = SEDS(2, random_state=0, **FAST).fit(curved_demos())
     assert isinstance(model, MotionModel)
     rng = np.random.default_rng(0)
-    model.start(model.goal + 1.0)
+    runner = model.runner()
+    runner.start(model.goal + 1.0)
     for _ in range(20):
         state = model.goal + rng.uniform(-5, 5, 2)
-        result = model.step(state, dt=100.0)
+        result = runner.step(state, dt=100.0)
         assert np.linalg.norm(result.position - model.goal) <= np.linalg.norm(state - model.goal)
         # The reference is where the commanded velocity takes the state in one tick.
         assert np.allclose(result.position, state + 100.0 * result.velocity)
@@ -222,12 +223,13 @@ def test_online_run_reaches_the_goal_and_a_goal_change_has_no_velocity_jump() ->
     demos = curved_demos()
     model = SEDS(2, random_state=0, **FAST).fit(demos)
     state = demos[0].positions[0].copy()
-    model.start(state)
+    runner = model.runner()
+    runner.start(state)
     previous = None
     for tick in range(4000):
         if tick == 50:
-            model.set_goal(model.goal + np.array([0.5, -0.5]))
-        result = model.step(state, 0.01)
+            runner.set_goal(model.goal + np.array([0.5, -0.5]))
+        result = runner.step(state, 0.01)
         if previous is not None:
             assert np.linalg.norm(result.velocity - previous) < 0.5
         previous = result.velocity
@@ -272,6 +274,9 @@ def clustered_demos(n_clusters: int, seed: int = 0) -> DemonstrationSet:
     return DemonstrationSet(demos)
 
 
+# The clumps' velocities are not the derivative of their positions: the velocity policy
+# rejects them (VelocityWarning) and estimates them; the clumps in x still set K.
+@pytest.mark.filterwarnings("ignore::lfd_ros.errors.VelocityWarning")
 def test_gmm_bic_picks_more_components_for_more_clusters() -> None:
     few, _ = select_n_components(clustered_demos(2), candidates=range(1, 9),
                                  criterion="gmm_bic", random_state=0, **FAST)
@@ -412,10 +417,39 @@ def test_bad_hyperparameters_are_value_errors(kwargs, message) -> None:
 
 
 def test_online_calls_check_their_arguments() -> None:
-    model = SEDS(2, random_state=0, **FAST).fit(curved_demos())
+    runner = SEDS(2, random_state=0, **FAST).fit(curved_demos()).runner()
     with pytest.raises(ValueError, match="state"):
-        model.step(np.zeros(3), 0.01)
+        runner.step(np.zeros(3), 0.01)
     with pytest.raises(ValueError, match="dt"):
-        model.step(np.zeros(2), 0.0)
+        runner.step(np.zeros(2), 0.0)
     with pytest.raises(ValueError, match="goal"):
-        model.set_goal(np.array([np.nan, 0.0]))
+        runner.set_goal(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError, match="velocity"):
+        runner.start(np.zeros(2), np.array([np.inf, 0.0]))
+
+
+@pytest.mark.parametrize("kind", [SEDS, GMRDynamics])
+def test_runners_are_independent_and_leave_the_model_unchanged(kind: type) -> None:
+    demos = curved_demos()
+    options = FAST if kind is SEDS else {}
+    model = kind(2, random_state=0, goal_time_constant=0.2, **options).fit(demos)
+    before = json.dumps(model.to_dict())
+    start = demos[0].positions[0].copy()
+    moved, plain = model.runner(), model.runner()
+    assert not moved.started
+    moved.start(start)
+    other, trajectory = start.copy(), [start.copy()]
+    for tick in range(300):
+        if tick == 10:
+            moved.set_goal(model.goal + np.array([0.5, -0.5]))
+        other = moved.step(other, 0.01).position
+        trajectory.append(plain.step(trajectory[-1], 0.01).position)  # starts on step 1
+    assert plain.started
+    assert json.dumps(model.to_dict()) == before
+    np.testing.assert_array_equal(model.goal, model.target_)
+    np.testing.assert_array_equal(plain.goal, model.target_)
+    np.testing.assert_array_equal(plain.attractor, model.target_)
+    assert not np.allclose(moved.attractor, model.target_)
+    # the undisturbed run is the offline reproduction (the same safe steps)
+    _, path, _ = model.reproduce(start, dt=0.01, max_duration=3.0)
+    np.testing.assert_allclose(trajectory[: len(path)], path, atol=1e-12)

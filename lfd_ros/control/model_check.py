@@ -1,6 +1,6 @@
 """Checks a model must pass before it may drive a robot: a goal inside the configured
-bounds, and a dry run (start plus a few ticks, on a copy) whose references and
-velocities are finite and of a plausible size.
+bounds, and a dry run (start plus a few ticks, on fresh runners: the model is not
+changed) whose references and velocities are finite and of a plausible size.
 
 A model file is data from outside — a typo, a corrupted transfer or a fit gone wrong
 (τ = 1e-300, weights of 1e300) must be refused when it arrives, with the reason, not
@@ -9,7 +9,6 @@ discovered tick by tick on the robot.
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -48,8 +47,9 @@ def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray,
 
 
 def dry_run(model: MotionModel, starts: list[FloatArray], dt: float, ticks: int = 50) -> None:
-    """Start a copy of ``model`` from each state of ``starts`` and step it ``ticks`` times
-    by ``dt`` s (open loop: the state is the previous reference).
+    """Start a fresh runner of ``model`` (:meth:`MotionModel.runner`) from each state of
+    ``starts`` and step it ``ticks`` times by ``dt`` s (open loop: the state is the
+    previous reference). The model itself is not changed.
 
     Raises
     ------
@@ -60,10 +60,10 @@ def dry_run(model: MotionModel, starts: list[FloatArray], dt: float, ticks: int 
     if not (dt > 0 and math.isfinite(dt)):
         raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
     for start in starts:
-        trial = copy.deepcopy(model)
         state = np.asarray(start, dtype=np.float64).copy()
         where = f"from {np.round(state, 4).tolist()}"
         try:
+            trial = model.runner()
             trial.start(state)
             for tick in range(1, ticks + 1):
                 result = trial.step(state, dt)
@@ -81,7 +81,7 @@ def dry_run(model: MotionModel, starts: list[FloatArray], dt: float, ticks: int 
             raise
         except Exception as err:  # any failure of a model from outside is a refusal
             raise ModelCheckError(
-                f"dry run {where} failed: {type(err).__name__}: {err}") from None
+                f"dry run {where} failed: {type(err).__name__}: {err}") from err
 
 
 def model_starts(model: MotionModel, state: FloatArray | None) -> list[FloatArray]:

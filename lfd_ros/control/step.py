@@ -20,8 +20,12 @@ Each tick, at monotonic time ``now`` (s), with ``T`` the nominal period:
    κ = 0.5) however large the delay, even if the prediction is wrong — and the motion
    runs at speed factor ``σ = min(1, d_full / d)`` (quantised to 1/20), slower the
    later the feedback.
-6. **Model step** at ``x̂`` over ``σ · dt_model`` (``dt_model = T`` for ticks within
-   1.5 T, else the elapsed time up to 3 T: a steady step keeps a DMP's transition cached):
+6. **Model step**: the runner of the model (:meth:`MotionModel.runner
+   <lfd_ros.models.base.MotionModel.runner>`, the fitted model is never changed) steps at
+   ``x̂`` over ``σ · dt_model`` (``dt_model = T`` for ticks within 1.5 T, else the elapsed
+   time up to 3 T: a steady step keeps a DMP's transition cached), and the tracking law
+   the model declares, chosen once per model (:mod:`lfd_ros.control.tracking`), makes
+   the velocity:
 
    - trajectory models (DMP): ``v = σ ẏ_ref + K_eff (y_ref − x̂)`` (quaternion components
      compared on the near hemisphere);
@@ -45,7 +49,8 @@ from numpy.typing import NDArray
 
 from lfd_ros.control.prediction import CommandHistory
 from lfd_ros.control.safety import SafetyFilter
-from lfd_ros.models.base import MotionModel
+from lfd_ros.control.tracking import TrackingLaw, tracking_law
+from lfd_ros.models.base import MotionModel, MotionRunner
 
 FloatArray = NDArray[np.float64]
 
@@ -151,25 +156,38 @@ def speed_factor(delay: float, full_speed_delay: float) -> float:
 
 
 class ControlStep:
-    """One model, one safety filter, one command history; see the module docstring.
+    """One model and its run, one safety filter, one command history; see the module
+    docstring.
 
     Parameters
     ----------
     model : MotionModel
-        Fitted model; :meth:`begin` starts it.
+        Fitted model (read only); the control step runs it through its own
+        :attr:`runner`, which :meth:`begin` starts.
     safety : SafetyFilter
         Limits for this model's dimensions.
     settings : ControlSettings
     quaternion : list of int, optional
         Indices of ``qx, qy, qz, qw`` in the state (q and −q are one orientation).
+
+    Attributes
+    ----------
+    model : MotionModel
+        The fitted model.
+    runner : MotionRunner
+        The run of ``model`` the ticks step (a new one on :meth:`swap` to another model).
+    law : TrackingLaw
+        How a step becomes a velocity, as ``model`` declares it (chosen once per model).
     """
 
     def __init__(self, model: MotionModel, safety: SafetyFilter, settings: ControlSettings,
                  quaternion: list[int] | None = None) -> None:
         self.model = model
+        self.runner: MotionRunner = model.runner()
         self.safety = safety
         self.settings = settings
-        self.quaternion = quaternion
+        self._quaternion = quaternion
+        self.law: TrackingLaw = tracking_law(model, quaternion)
         self.history = CommandHistory(model.n_dims, self._horizon(settings))
         self.last_tick: float | None = None
         #: Last good (finite) state, held as the position reference while stopped.
@@ -186,19 +204,62 @@ class ControlStep:
         self.settings = settings
         self.history.horizon = self._horizon(settings)
 
+    @property
+    def quaternion(self) -> list[int] | None:
+        """Indices of ``qx, qy, qz, qw`` in the state, or None (setting it rebuilds the
+        tracking law)."""
+        return self._quaternion
+
+    @quaternion.setter
+    def quaternion(self, indices: list[int] | None) -> None:
+        self._quaternion = indices
+        self.law = tracking_law(self.model, indices)
+
+    @property
+    def goal(self) -> FloatArray:
+        """The goal the run converges to, shape (D,): the one given to :meth:`set_goal`,
+        else the model's fitted goal."""
+        return self.runner.goal
+
+    def set_goal(self, goal: FloatArray) -> None:
+        """A new goal (D,) for the run (the generator's ``~/goal``): before :meth:`begin` it
+        is used from the start, mid-motion the runner moves to it without a velocity jump;
+        it stays for later :meth:`begin` calls until another model is swapped in.
+
+        The caller checks it against the workspace bounds
+        (:func:`lfd_ros.control.model_check.check_goal`).
+
+        Raises
+        ------
+        ValueError
+            Wrong shape, or a NaN/inf value (the run is unchanged).
+        """
+        self.runner.set_goal(goal)
+
     def swap(self, model: MotionModel, safety: SafetyFilter) -> None:
-        """A new model (same dimensions) takes over: the command history and the last
-        command (in ``safety``, reset by the caller) carry on."""
+        """A model (same dimensions) and its safety filter take over: the command history
+        and the last command (in ``safety``, reset by the caller) carry on.
+
+        The same model (new limits or settings only) keeps its run — phase, reference and
+        a goal from :meth:`set_goal` — unchanged. Another model gets a fresh, not yet
+        started runner and tracking law, and the :meth:`set_goal` goal is dropped: the new
+        model brings its own demonstrated goal, the one it was checked with before it was
+        accepted (:mod:`lfd_ros.control.model_check`), and a goal meant for the old one is
+        not silently carried onto it; call :meth:`set_goal` again to keep it.
+        """
         if model.n_dims != self.model.n_dims:
             raise ValueError(f"the new model has {model.n_dims} dimensions, not "
                              f"{self.model.n_dims}")
+        if model is not self.model:
+            self.runner = model.runner()
+            self.law = tracking_law(model, self._quaternion)
         self.model, self.safety = model, safety
 
     def begin(self, sample: StateSample, now: float) -> None:
-        """Start the model from the (predicted) state at ``now``, continuing from the last
-        command sent."""
+        """Start the run from the (predicted) state at ``now``, continuing from the last
+        command sent (towards the :attr:`goal`)."""
         state = self.predict(sample, now)
-        self.model.start(state, self.safety.last_command)
+        self.runner.start(state, self.safety.last_command)
         self.last_state = state
         self.last_tick = now - self.settings.period  # the first tick is one period on
 
@@ -253,16 +314,9 @@ class ControlStep:
         period = settings.period
         model_dt = period if elapsed < 1.5 * period else min(elapsed, 3.0 * period)
         try:
-            result = self.model.step(state, model_dt * speed)
-            velocity = result.velocity * speed if speed != 1.0 else result.velocity
+            result = self.runner.step(state, model_dt * speed)
+            velocity = self.law.velocity(result, state, speed, gain)
             reference = result.position
-            if not self.model.state_feedback:  # close the loop around the reference
-                error = reference - state
-                if self.quaternion is not None:  # q and −q: compare on the near hemisphere
-                    q = self.quaternion
-                    if float(state[q].dot(reference[q])) < 0.0:
-                        error[q] = reference[q] + state[q]
-                velocity = velocity + gain * error
         except Exception as err:  # a model must never kill the loop
             return self._zero(now, ERROR, f"the model failed: {type(err).__name__}: {err}",
                               delay)

@@ -23,6 +23,7 @@ The usual order, as applied by :func:`preprocess`, is::
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from numbers import Real
 from typing import Literal
@@ -32,23 +33,32 @@ from numpy.typing import ArrayLike
 from scipy.signal import savgol_filter
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, FloatArray
-from lfd_ros.errors import DemonstrationError
+from lfd_ros.errors import DemonstrationError, VelocityWarning
 
 __all__ = [
     "DEFAULT_WINDOW_S",
+    "MIN_VELOCITY_COSINE",
     "UNIFORM_RTOL",
+    "VELOCITY_RATIO_RANGE",
     "Preprocessing",
     "ShiftTo",
+    "VelocityCheck",
+    "VelocityWarning",
+    "check_velocities",
     "clean_samples",
     "differentiate",
     "ends_together",
+    "is_uniform",
     "normalize_time",
     "preprocess",
     "resample",
+    "savgol_derivatives",
+    "savgol_min_samples",
     "shift_to_target",
     "smooth",
     "subsample",
     "trim_still",
+    "velocity_warning",
 ]
 
 #: Default Savitzky–Golay window in seconds (11 samples at 100 Hz).
@@ -57,6 +67,16 @@ DEFAULT_WINDOW_S = 0.1
 #: Largest relative deviation of a time step from the mean step, ``|Δt_i - Δt| / Δt``,
 #: for which a demonstration counts as uniformly sampled.
 UNIFORM_RTOL = 1e-3
+
+#: Smallest cosine similarity between recorded velocities and the positions' derivative for
+#: the recorded ones to count as consistent (:func:`check_velocities`).
+MIN_VELOCITY_COSINE = 0.9
+
+#: Range of the magnitude ratio ``‖recorded‖ / ‖derivative‖`` for consistent velocities.
+VELOCITY_RATIO_RANGE = (0.5, 2.0)
+
+#: Window over which :func:`check_velocities` compares displacements, s.
+CHECK_WINDOW_S = 0.05
 
 #: Where :func:`preprocess` moves the end points: nowhere, their mean, or the origin.
 ShiftTo = Literal["none", "mean", "origin"]
@@ -115,6 +135,12 @@ def _uniform_step(demo: Demonstration, operation: str) -> float:
     return dt
 
 
+def savgol_min_samples(polyorder: int) -> int:
+    """Fewest samples of a Savitzky–Golay window of degree ``polyorder`` that smooths rather
+    than interpolates: the smallest odd count ``> polyorder + 1``."""
+    return polyorder + 2 if polyorder % 2 == 1 else polyorder + 3
+
+
 def _window_length(demo: Demonstration, window_s: float, dt: float, polyorder: int) -> int:
     """Odd Savitzky–Golay window length in samples for a window of ``window_s`` seconds.
 
@@ -130,7 +156,7 @@ def _window_length(demo: Demonstration, window_s: float, dt: float, polyorder: i
     """
     half_steps = math.floor(window_s / (2.0 * dt) + 0.5)
     length = 2 * half_steps + 1
-    smallest = polyorder + 2 if polyorder % 2 == 1 else polyorder + 3
+    smallest = savgol_min_samples(polyorder)
     largest = demo.n_samples if demo.n_samples % 2 == 1 else demo.n_samples - 1
     if largest < smallest:
         raise DemonstrationError(
@@ -355,6 +381,129 @@ def smooth(
     )
 
 
+def is_uniform(demo: Demonstration) -> bool:
+    """Whether every time step is within ``UNIFORM_RTOL`` of the mean step ``duration/(T−1)``."""
+    steps = np.diff(demo.times)
+    dt = demo.duration / (demo.n_samples - 1)
+    return bool(np.max(np.abs(steps - dt)) <= UNIFORM_RTOL * dt)
+
+
+def savgol_derivatives(
+    demo: Demonstration,
+    window_s: float = DEFAULT_WINDOW_S,
+    polyorder: int = 3,
+    derivs: tuple[int, ...] = (1, 2),
+) -> list[FloatArray]:
+    """Savitzky–Golay derivatives of the positions, one (T, D) array per order in ``derivs``.
+
+    The least-squares polynomial of degree ``polyorder`` over the window around each
+    sample is differentiated ``deriv`` times (``scipy.signal.savgol_filter``,
+    ``delta = Δt``, ``mode="interp"``: near the ends the polynomial of the first or last
+    window). Units: positions/s for ``deriv = 1``, positions/s² for ``deriv = 2``.
+
+    Raises
+    ------
+    DemonstrationError
+        Non-uniform sampling, a bad ``window_s`` or ``polyorder`` (an integer ≥ 2), or
+        too few samples for ``polyorder``.
+    """
+    window = _positive_float("window_s", window_s, demo.label)
+    order = _int_at_least("polyorder", polyorder, 2, demo.label)
+    dt = _uniform_step(demo, "differentiation")
+    length = _window_length(demo, window, dt, order)
+    return [
+        savgol_filter(demo.positions, length, order, deriv=deriv, delta=dt, axis=0, mode="interp")
+        for deriv in derivs
+    ]
+
+
+@dataclass(frozen=True)
+class VelocityCheck:
+    """How well a demonstration's recorded velocities agree with its positions.
+
+    Attributes
+    ----------
+    cosine : float
+        Cosine similarity ``Σ Δyᵀ ΔV / (‖Δy‖ ‖ΔV‖)`` over all windows and dimensions, in
+        [−1, 1]: ≈ 1 consistent, ≈ −1 sign inverted.
+    ratio : float
+        Magnitude ratio ``‖ΔV‖ / ‖Δy‖``: ≈ 1 consistent; far from 1 wrong units or scale.
+    consistent : bool
+        ``cosine ≥ MIN_VELOCITY_COSINE`` and ``ratio`` within ``VELOCITY_RATIO_RANGE``.
+    """
+
+    cosine: float
+    ratio: float
+    consistent: bool
+
+    def describe(self) -> str:
+        """E.g. ``"cosine -0.991, magnitude ratio 1.01 (sign inverted?)"``."""
+        text = f"cosine {self.cosine:+.3f}, magnitude ratio {self.ratio:.3g}"
+        if self.cosine < -MIN_VELOCITY_COSINE:
+            text += " (sign inverted?)"
+        elif not self.consistent and self.cosine >= MIN_VELOCITY_COSINE:
+            text += " (wrong units or scale?)"
+        return text
+
+
+def check_velocities(demo: Demonstration) -> VelocityCheck | None:
+    """Compare ``demo.velocities`` with the positions' derivative (None without velocities).
+
+    The recorded velocities are integrated by the trapezoidal rule,
+    ``V_i = Σ_{j<i} ½ (v_j + v_{j+1}) (t_{j+1} − t_j)``, and their increments
+    ``ΔV`` over consecutive windows of ``k ≈ CHECK_WINDOW_S / Δt`` samples are compared
+    with the displacements ``Δy`` of the positions over the same windows: consistent
+    velocities give ``ΔV ≈ Δy`` whatever the sampling (uniform or not), and the window
+    keeps position noise from dominating the displacements (no derivative of the noisy
+    positions is formed). Cost: one cumulative sum over the (T, D) samples.
+
+    Returns
+    -------
+    VelocityCheck or None
+        ``cosine``, ``ratio`` and ``consistent``. A demonstration whose positions and
+        integrated velocities both stay exactly constant counts as consistent.
+    """
+    if demo.velocities is None:
+        return None
+    times, positions, velocities = demo.times, demo.positions, demo.velocities
+    n = demo.n_samples
+    step = max(1, min(round(CHECK_WINDOW_S * (n - 1) / demo.duration), (n - 1) // 2 or 1))
+    index = np.arange(0, n, step)
+    if index[-1] != n - 1:
+        index = np.append(index, n - 1)
+    increments = 0.5 * (velocities[1:] + velocities[:-1]) * np.diff(times)[:, None]
+    integral = np.concatenate([np.zeros((1, demo.n_dims)), np.cumsum(increments, axis=0)])
+    dy = np.diff(positions[index], axis=0)
+    dv = np.diff(integral[index], axis=0)
+    norm_y = float(np.sqrt(np.sum(dy * dy)))
+    norm_v = float(np.sqrt(np.sum(dv * dv)))
+    if norm_y == 0.0 or norm_v == 0.0:
+        same = norm_y == norm_v
+        return VelocityCheck(1.0 if same else 0.0, 1.0 if same else (
+            math.inf if norm_y == 0.0 else 0.0), same)
+    cosine = float(np.sum(dy * dv)) / (norm_y * norm_v)
+    ratio = norm_v / norm_y
+    low, high = VELOCITY_RATIO_RANGE
+    return VelocityCheck(cosine, ratio, cosine >= MIN_VELOCITY_COSINE and low <= ratio <= high)
+
+
+def velocity_warning(demo: Demonstration, check: VelocityCheck, index: int | None,
+                     replacement: str) -> None:
+    """``warnings.warn`` (:class:`VelocityWarning`) that ``demo``'s recorded velocities are
+    inconsistent with its positions and replaced by ``replacement``."""
+    where = demo.label if index is None else f"demonstration {index} ({demo.label})"
+    origin = demo.source.describe() if demo.source.path or demo.source.topic else ""
+    low, high = VELOCITY_RATIO_RANGE
+    warnings.warn(
+        f"{where}{' from ' + origin if origin else ''}: the recorded velocities disagree "
+        f"with the derivative of the positions ({check.describe()}; consistent needs cosine "
+        f">= {MIN_VELOCITY_COSINE:g} and ratio in [{low:g}, {high:g}]); using {replacement} "
+        f"estimates instead",
+        VelocityWarning,
+        stacklevel=3,
+    )
+
+
 def differentiate(
     demo: Demonstration, window_s: float = DEFAULT_WINDOW_S, polyorder: int = 3
 ) -> Demonstration:
@@ -388,14 +537,7 @@ def differentiate(
         Non-uniform sampling (resample first), ``window_s`` not a finite number > 0,
         ``polyorder`` not an integer >= 2, or too few samples for ``polyorder``.
     """
-    window = _positive_float("window_s", window_s, demo.label)
-    order = _int_at_least("polyorder", polyorder, 2, demo.label)
-    dt = _uniform_step(demo, "differentiation")
-    length = _window_length(demo, window, dt, order)
-    velocities, accelerations = (
-        savgol_filter(demo.positions, length, order, deriv=deriv, delta=dt, axis=0, mode="interp")
-        for deriv in (1, 2)
-    )
+    velocities, accelerations = savgol_derivatives(demo, window_s, polyorder, (1, 2))
     return demo.replace(velocities=velocities, accelerations=accelerations)
 
 
@@ -751,7 +893,9 @@ def preprocess(demos: DemonstrationSet, config: Preprocessing | None = None) -> 
     1. :func:`resample` to ``resample_hz`` — uniform sampling, gaps bridged;
     2. :func:`smooth` over ``smooth_window_s`` — remove noise before differentiating;
     3. :func:`differentiate` — velocities and accelerations from the smoothed positions
-       (window ``smooth_window_s``, or ``DEFAULT_WINDOW_S`` if smoothing is off);
+       (window ``smooth_window_s``, or ``DEFAULT_WINDOW_S`` if smoothing is off); recorded
+       velocities that disagree with the positions (:func:`check_velocities`, e.g. a
+       sign-inverted field) are reported first with a :class:`VelocityWarning`;
     4. :func:`trim_still` at ``trim_threshold`` — uses those velocities when present;
     5. :func:`shift_to_target` per ``shift_to`` — on the trimmed end points;
     6. :func:`normalize_time` — times start at 0;
@@ -777,6 +921,11 @@ def preprocess(demos: DemonstrationSet, config: Preprocessing | None = None) -> 
     """
     cfg = Preprocessing() if config is None else config
     window = DEFAULT_WINDOW_S if cfg.smooth_window_s is None else cfg.smooth_window_s
+    if cfg.differentiate:  # the recorded velocities are replaced: say so if they were wrong
+        for index, demo in enumerate(demos):
+            check = check_velocities(demo)
+            if check is not None and not check.consistent:
+                velocity_warning(demo, check, index, "Savitzky–Golay (preprocessing)")
     result = demos
     if cfg.resample_hz is not None:
         rate = cfg.resample_hz

@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.models.base import MotionModel
+from lfd_ros.models.dynamical_system import DynamicalSystemModel
 
 
 def plot_planar(
@@ -34,10 +35,10 @@ def plot_planar(
     margin = 0.15 * (high - low).max()
     low, high = low - margin, high + margin
     figure, axes = plt.subplots(figsize=(6.5, 6))
-    if model is not None and model.state_feedback:
+    if isinstance(model, DynamicalSystemModel):  # a field to draw
         xs, ys = np.linspace(low[0], high[0], grid), np.linspace(low[1], high[1], grid)
         mesh = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-        field = np.array([model.velocity_at(point) for point in mesh]).reshape(grid, grid, 2)
+        field = model.velocity_field(mesh).reshape(grid, grid, 2)
         axes.streamplot(xs, ys, field[..., 0], field[..., 1], color="0.75", density=1.2,
                         linewidth=0.7, arrowsize=0.8)
     for number, demo in enumerate(demos):

@@ -1,10 +1,8 @@
-"""Running any :class:`~lfd_ros.models.base.MotionModel` open loop, through the same
-``start``/``step`` calls the generator node makes, and scoring reproductions.
+"""Running any :class:`~lfd_ros.models.base.MotionModel` open loop, through a runner's
+``start``/``step`` calls as the control loop makes them, and scoring reproductions.
 """
 
 from __future__ import annotations
-
-import copy
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,19 +15,30 @@ FloatArray = NDArray[np.float64]
 
 
 def reproduce(
-    model: MotionModel, start: ArrayLike, dt: float, *, max_duration: float = 60.0
+    model: MotionModel,
+    start: ArrayLike,
+    dt: float,
+    *,
+    max_duration: float = 60.0,
+    goal: ArrayLike | None = None,
 ) -> tuple[FloatArray, FloatArray, bool]:
     """Open-loop run from ``start``: each tick the state is the previous reference.
 
-    The model is copied first, so a running model is not disturbed.
+    The run is a fresh runner of ``model`` (:meth:`MotionModel.runner`): neither the
+    model nor any other run of it is disturbed.
 
     Parameters
     ----------
+    model : MotionModel
+        Fitted model.
     start : array_like, shape (D,)
     dt : float
         Tick, s.
     max_duration : float
         Stop after this long (s) even if the model does not report done.
+    goal : array_like, shape (D,), optional
+        Goal of the run (default the model's fitted goal), e.g. a control step's
+        :attr:`~lfd_ros.control.step.ControlStep.goal`.
 
     Returns
     -------
@@ -42,7 +51,9 @@ def reproduce(
     """
     if not dt > 0:
         raise ValueError(f"dt must be > 0 s, got {dt}")
-    runner = copy.deepcopy(model)
+    runner = model.runner()
+    if goal is not None:
+        runner.set_goal(goal)
     state = np.asarray(start, dtype=np.float64).copy()
     runner.start(state)
     positions = [state]

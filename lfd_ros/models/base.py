@@ -1,12 +1,19 @@
-"""The one small interface every motion model implements, so the generator node does not
-care whether it runs a DMP or a SEDS dynamical system.
+"""The small interface every motion model implements, so the generator node does not care
+whether it runs a DMP or a SEDS dynamical system.
 
-A model is fitted offline (``fit``), then run online, one control tick at a time:
+A model is fitted offline (``fit``, or loaded with ``from_dict``) and is then read-only:
+running it never changes it. Each online run is a :class:`MotionRunner`, made by
+:meth:`MotionModel.runner`, that owns the run's state (a DMP's phase, the goal filter, a
+goal given mid-motion), one control tick at a time:
 
->>> model.start(measured_state)          # doctest: +SKIP
+>>> runner = model.runner()              # doctest: +SKIP
+>>> runner.start(measured_state)         # doctest: +SKIP
 >>> while not result.done:               # doctest: +SKIP
-...     result = model.step(measured_state, dt)
+...     result = runner.step(measured_state, dt)
 ...     send(result.velocity)
+
+Two runners of one model are independent; ``model.to_dict()`` is the same before and
+after any run.
 
 Conventions: states are 1-D arrays of shape ``(D,)`` in the units of the demonstrations
 (rad, m, or quaternion components), velocities in units per second, ``dt`` in seconds.
@@ -18,7 +25,7 @@ from abc import ABC, abstractmethod
 from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -41,8 +48,61 @@ class StepResult(NamedTuple):
     done: bool
 
 
+class MotionRunner(ABC):
+    """The online state of one run of a fitted :class:`MotionModel`.
+
+    Made by :meth:`MotionModel.runner`; it reads the model and never writes to it. A goal
+    given with :meth:`set_goal` belongs to this run only.
+    """
+
+    __slots__ = ()
+
+    #: The fitted model this runner runs (read, never written).
+    model: MotionModel
+
+    @property
+    def n_dims(self) -> int:
+        """State dimension D."""
+        return self.model.n_dims
+
+    @property
+    @abstractmethod
+    def goal(self) -> FloatArray:
+        """Target this run converges to, shape (D,): the model's fitted goal unless
+        :meth:`set_goal` changed it."""
+
+    @abstractmethod
+    def set_goal(self, goal: ArrayLike) -> None:
+        """Change this run's target, shape (D,). Before :meth:`start` it is used as is;
+        during a run the model moves to it without a velocity jump.
+
+        Raises
+        ------
+        ValueError
+            Wrong shape, or a NaN/inf value.
+        """
+
+    @property
+    @abstractmethod
+    def started(self) -> bool:
+        """Whether :meth:`start` was called (a dynamical system also starts on its first
+        :meth:`step`)."""
+
+    @abstractmethod
+    def start(self, state: ArrayLike, velocity: ArrayLike | None = None) -> None:
+        """Begin the run from a measured state (D,) and velocity (D,) (default zero)."""
+
+    @abstractmethod
+    def step(self, state: FloatArray, dt: float) -> StepResult:
+        """Advance one control tick of ``dt`` seconds from the measured ``state`` (D,)."""
+
+    @abstractmethod
+    def velocity_at(self, state: ArrayLike) -> FloatArray:
+        """Velocity the run commands at ``state`` now, shape (D,), units/s (no update)."""
+
+
 class MotionModel(ABC):
-    """Common interface of DMP, Cartesian DMP, SEDS and GMR models.
+    """Common interface of DMP, Cartesian DMP, SEDS and GMR models (fitted, read-only).
 
     Fitted state follows scikit-learn naming: attributes ending in ``_`` exist after
     ``fit`` (or ``from_dict``).
@@ -51,9 +111,11 @@ class MotionModel(ABC):
     #: Dimension names of the state, e.g. joint names or ``x, y, z, qx, qy, qz, qw``.
     names_: tuple[str, ...]
 
-    #: True when :meth:`step`'s velocity is already a function of the measured state
-    #: (dynamical systems such as SEDS: ``ẋ = f(x)``); False for trajectory models (DMP),
-    #: whose velocity is a reference the generator closes the loop around.
+    #: How the control loop closes around the runner's output (it picks its tracking law,
+    #: :mod:`lfd_ros.control.tracking`, from this once per model). True when the step's
+    #: velocity is already a function of the measured state (dynamical systems such as
+    #: SEDS: ``ẋ = f(x)``); False for trajectory models (DMP), whose velocity is a
+    #: reference the loop tracks.
     state_feedback: bool = False
 
     @property
@@ -64,23 +126,18 @@ class MotionModel(ABC):
     @property
     @abstractmethod
     def goal(self) -> FloatArray:
-        """Target the motion converges to, shape (D,)."""
+        """The fitted (demonstrated) goal, shape (D,); read-only — a run's own goal is
+        :attr:`MotionRunner.goal`."""
 
     @abstractmethod
-    def set_goal(self, goal: FloatArray) -> None:
-        """Change the target, also in the middle of a motion (without a velocity jump)."""
+    def runner(self) -> MotionRunner:
+        """A fresh, not yet started run of this model.
 
-    @abstractmethod
-    def start(self, state: FloatArray, velocity: FloatArray | None = None) -> None:
-        """Begin an online run from a measured state (and velocity, default zero)."""
-
-    @abstractmethod
-    def step(self, state: FloatArray, dt: float) -> StepResult:
-        """Advance one control tick of ``dt`` seconds from the measured ``state``."""
-
-    @abstractmethod
-    def velocity_at(self, state: FloatArray) -> FloatArray:
-        """Velocity the model commands at ``state`` now, shape (D,) (no internal update)."""
+        Raises
+        ------
+        ValueError
+            The model is not fitted.
+        """
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:

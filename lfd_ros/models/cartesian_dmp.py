@@ -18,16 +18,18 @@ al.'s integration: none for rotations about a fixed axis; in general the chart i
 (``exp`` of a pure vector times a unit quaternion, renormalised against rounding), and the
 motion must stay within 180° of the goal (the chart's domain; larger demonstrations raise).
 ``g_ref`` is the goal when the run starts; a goal change mid-motion moves ``ξ_g`` in that
-chart, through the same goal filter as positions.
+chart, through the same goal filter as positions. A run (its chart, goal and tangent DMP
+run) is a :class:`~lfd_ros.models.cartesian_dmp_runner.CartesianDMPRunner`
+(:meth:`CartesianDMP.runner`).
 
 Velocities are reported as ``(ẋ, ẏ, ż, q̇x, q̇y, q̇z, q̇w)`` (shape (7,), like the state);
-:attr:`CartesianDMP.twist` gives ``(v, ω)`` with the world-frame angular velocity
+the runner's ``twist`` gives ``(v, ω)`` with the world-frame angular velocity
 ``ω = 2 q̇ ⊗ q̄ = −J_l(−ξ) ξ̇`` (``J_l`` the left Jacobian of SO(3)).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,9 +37,12 @@ from numpy.typing import ArrayLike, NDArray
 from lfd_ros.data import quaternion
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
-from lfd_ros.models.base import MotionModel, StepResult
+from lfd_ros.models.base import MotionModel
 from lfd_ros.models.dmp import DMP, DMPHyperparameters
 from lfd_ros.models.inputs import DemonstrationsLike, as_demonstration_set, check_vector
+
+if TYPE_CHECKING:
+    from lfd_ros.models.cartesian_dmp_runner import CartesianDMPRunner
 
 FloatArray = NDArray[np.float64]
 
@@ -90,7 +95,52 @@ def quaternion_rate(q: FloatArray, omega: FloatArray) -> FloatArray:
     return 0.5 * quaternion.multiply(pure, q)
 
 
-def _check_pose(name: str, value: ArrayLike) -> FloatArray:
+def tangent_pose(reference: FloatArray, pose: FloatArray) -> FloatArray:
+    """``(p, ξ)`` of poses (..., 7) in the chart of the ``reference`` orientation (4,),
+    shape (..., 6)."""
+    return np.concatenate([pose[..., :3], rotation_vector(reference, pose[..., 3:])], axis=-1)
+
+
+def pose_from_tangent(reference: FloatArray, tangent: FloatArray) -> FloatArray:
+    """Inverse of :func:`tangent_pose`: poses (..., 7) from ``(p, ξ)`` (..., 6)."""
+    q = from_rotation_vector(reference, tangent[..., 3:])
+    return np.concatenate([tangent[..., :3], q], axis=-1)
+
+
+def pose_velocity(reference: FloatArray, tangent: FloatArray, rate: FloatArray) -> FloatArray:
+    """``(v, q̇)`` (..., 7) from tangent position ``(p, ξ)`` and velocity ``(ṗ, ξ̇)``
+    (..., 6) in the chart of ``reference`` (4,)."""
+    q = from_rotation_vector(reference, tangent[..., 3:])
+    omega = angular_velocity(tangent[..., 3:], rate[..., 3:])
+    return np.concatenate([rate[..., :3], quaternion_rate(q, omega)], axis=-1)
+
+
+def tangent_velocity(pose: FloatArray, xi: FloatArray, velocity: ArrayLike) -> FloatArray:
+    """``(ṗ, ξ̇)`` (6,) at the unit pose (7,) with rotation vector ``ξ`` (3,), from
+    ``(v, q̇)`` (7,) or a twist ``(v, ω)`` (6,): ``ξ̇ = −J_l(−ξ)⁻¹ ω``, ``ω = 2 q̇ ⊗ q̄``.
+
+    Raises
+    ------
+    ValueError
+        Neither shape (7,) nor (6,), or a NaN/inf value.
+    """
+    v = np.asarray(velocity, dtype=np.float64)
+    if v.shape == (7,):
+        omega = 2.0 * quaternion.multiply(
+            check_vector("velocity", v, 7)[3:], quaternion.conjugate(pose[3:])
+        )[:3]
+    elif v.shape == (6,):
+        omega = check_vector("velocity", v, 6)[3:]
+    else:
+        raise ValueError(f"velocity must have shape (7,) or (6,), got {v.shape}")
+    xi_dot = -np.linalg.solve(_left_jacobian(-xi), omega)
+    return np.concatenate([v[:3], xi_dot])
+
+
+def check_pose(name: str, value: ArrayLike) -> FloatArray:
+    """``value`` as a pose (7,) with its quaternion renormalised; ValueError naming
+    ``name`` for a wrong shape, NaN/inf, or a quaternion norm further than
+    ``NORM_TOLERANCE`` from 1."""
     pose = check_vector(name, value, 7)
     norm = float(np.linalg.norm(pose[3:]))
     if abs(norm - 1.0) > NORM_TOLERANCE:
@@ -150,6 +200,7 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         start = np.concatenate([starts[:, :3].mean(axis=0), _mean_quaternion(starts[:, 3:])])
         goal = np.concatenate([goals[:, :3].mean(axis=0), _mean_quaternion(goals[:, 3:])])
         self._set_fitted(demos.names, inner, start, goal)
+        self.velocity_source_ = inner.velocity_source_
         return self
 
     @staticmethod
@@ -195,12 +246,6 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         self.start_ = np.asarray(start, dtype=np.float64)
         self.goal_ = np.asarray(goal, dtype=np.float64)
         self.tau_ = inner.tau_
-        self._goal = self.goal_.copy()
-        self._reference = self.goal_[3:].copy()
-        self._xi = np.zeros(3)
-        self._xi_dot = np.zeros(3)
-        self._started = False
-        inner.set_goal(self._tangent_pose(self.goal_))
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "dmp_"):
@@ -211,23 +256,6 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         """Weights of the six tangent DMPs, shape (N, 6)."""
         self._check_fitted()
         return self.dmp_.weights_
-
-    # ------------------------------------------------------------------ conversions
-
-    def _tangent_pose(self, pose: FloatArray) -> FloatArray:
-        """``(p, ξ)`` in the chart of the current reference orientation, shape (6,)."""
-        return np.concatenate([pose[:3], rotation_vector(self._reference, pose[3:])])
-
-    def _pose(self, tangent: FloatArray) -> FloatArray:
-        """Inverse of :meth:`_tangent_pose` for (..., 6)."""
-        q = from_rotation_vector(self._reference, tangent[..., 3:])
-        return np.concatenate([tangent[..., :3], q], axis=-1)
-
-    def _pose_velocity(self, tangent: FloatArray, rate: FloatArray) -> FloatArray:
-        """``(v, q̇)`` (..., 7) from tangent position and velocity (..., 6)."""
-        q = from_rotation_vector(self._reference, tangent[..., 3:])
-        omega = angular_velocity(tangent[..., 3:], rate[..., 3:])
-        return np.concatenate([rate[..., :3], quaternion_rate(q, omega)], axis=-1)
 
     # ------------------------------------------------------------------ open loop
 
@@ -244,19 +272,15 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         """Open-loop reproduction (see :meth:`DMP.rollout`); poses (T, 7) and velocities
         ``(v, q̇)`` (T, 7); start and goal are poses (7,)."""
         self._check_fitted()
-        start_pose = self.start_ if start is None else _check_pose("start", start)
-        goal_pose = self.goal_ if goal is None else _check_pose("goal", goal)
-        saved = self._reference
-        self._reference = goal_pose[3:]
-        try:
-            inner = self.dmp_.rollout(
-                times, dt=dt, duration=duration, tau=tau,
-                start=self._tangent_pose(start_pose), goal=self._tangent_pose(goal_pose),
-            )
-            poses = self._pose(inner.positions)
-            velocities = self._pose_velocity(inner.positions, inner.velocities)
-        finally:
-            self._reference = saved
+        start_pose = self.start_ if start is None else check_pose("start", start)
+        goal_pose = self.goal_ if goal is None else check_pose("goal", goal)
+        reference = goal_pose[3:]  # the chart of the goal
+        inner = self.dmp_.rollout(
+            times, dt=dt, duration=duration, tau=tau,
+            start=tangent_pose(reference, start_pose), goal=tangent_pose(reference, goal_pose),
+        )
+        poses = pose_from_tangent(reference, inner.positions)
+        velocities = pose_velocity(reference, inner.positions, inner.velocities)
         return Demonstration(
             times=inner.times, positions=poses, names=self.names_, velocities=velocities,
             label="Cartesian DMP rollout",
@@ -266,99 +290,24 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
 
     @property
     def goal(self) -> FloatArray:
-        """Target goal pose, shape (7,)."""
+        """The demonstrated goal pose ``goal_``, shape (7,) (a copy; a run's goal is its
+        runner's)."""
         self._check_fitted()
-        return self._goal.copy()
+        return self.goal_.copy()
 
-    @property
-    def tau(self) -> float:
-        """Temporal scaling τ, s (see :attr:`DMP.tau`)."""
-        self._check_fitted()
-        return self.dmp_.tau
+    def runner(self) -> CartesianDMPRunner:
+        """A fresh online run of this model
+        (:class:`~lfd_ros.models.cartesian_dmp_runner.CartesianDMPRunner`); running it
+        leaves the model unchanged.
 
-    @tau.setter
-    def tau(self, value: float) -> None:
-        self._check_fitted()
-        self.dmp_.tau = value
-
-    @property
-    def phase(self) -> float:
-        """Current phase x of the online run."""
-        return self.dmp_.phase
-
-    @property
-    def twist(self) -> FloatArray:
-        """``(v, ω)`` of the current reference: linear (m/s) and world-frame angular
-        (rad/s) velocity, shape (6,)."""
-        self._check_fitted()
-        tangent, rate = self.dmp_.position, self.dmp_.velocity
-        return np.concatenate([rate[:3], angular_velocity(tangent[3:], rate[3:])])
-
-    def set_goal(self, goal: ArrayLike) -> None:
-        """Change the goal pose (7,); mid-motion through the goal filter (continuous)."""
-        self._check_fitted()
-        pose = _check_pose("goal", goal)
-        self._goal = pose
-        if not self._started:
-            self._reference = pose[3:].copy()
-        self.dmp_.set_goal(self._tangent_pose(pose))
-
-    def start(
-        self,
-        state: ArrayLike,
-        velocity: ArrayLike | None = None,
-        *,
-        goal: ArrayLike | None = None,
-        tau: float | None = None,
-    ) -> None:
-        """Begin an online run from the measured pose (7,).
-
-        ``velocity``: ``(v, q̇)`` (7,) or twist ``(v, ω)`` (6,), default zero.
+        Raises
+        ------
+        ValueError
+            The model is not fitted.
         """
-        self._check_fitted()
-        pose = _check_pose("state", state)
-        if goal is not None:
-            self._goal = _check_pose("goal", goal)
-        self._reference = self._goal[3:].copy()  # chart of the goal at start
-        tangent = self._tangent_pose(pose)
-        tangent_velocity = None
-        if velocity is not None:
-            v = np.asarray(velocity, dtype=np.float64)
-            if v.shape == (7,):
-                omega = 2.0 * quaternion.multiply(
-                    check_vector("velocity", v, 7)[3:], quaternion.conjugate(pose[3:])
-                )[:3]
-            elif v.shape == (6,):
-                omega = check_vector("velocity", v, 6)[3:]
-            else:
-                raise ValueError(f"velocity must have shape (7,) or (6,), got {v.shape}")
-            xi_dot = -np.linalg.solve(_left_jacobian(-tangent[3:]), omega)
-            tangent_velocity = np.concatenate([v[:3], xi_dot])
-        self.dmp_.start(tangent, tangent_velocity, goal=self._tangent_pose(self._goal), tau=tau)
-        self._started = True
+        from lfd_ros.models.cartesian_dmp_runner import CartesianDMPRunner  # imports this
 
-    def step(self, state: FloatArray, dt: float) -> StepResult:
-        """One control tick from the measured pose (7,); returns the reference pose (7,),
-        its velocity ``(v, q̇)`` (7,) and ``done``."""
-        if not self._started:
-            raise RuntimeError("call start(state) before step()")
-        measured = np.asarray(state, dtype=np.float64)
-        if measured.shape != (7,):
-            raise ValueError(f"state must have shape (7,), got {measured.shape}")
-        result = self.dmp_.step(self._tangent_pose(measured), dt)
-        tangent = result.position
-        return StepResult(
-            position=self._pose(tangent),
-            velocity=self._pose_velocity(tangent, result.velocity),
-            done=result.done,
-        )
-
-    def velocity_at(self, state: ArrayLike) -> FloatArray:
-        """Reference velocity ``(v, q̇)`` (7,) the run commands now (``state`` is only
-        checked)."""
-        self._check_fitted()
-        _check_pose("state", state)
-        return self._pose_velocity(self.dmp_.position, self.dmp_.velocity)
+        return CartesianDMPRunner(self)
 
     # ------------------------------------------------------------------ serialization
 
@@ -398,12 +347,12 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         try:
             inner = DMP.from_dict(data["dmp"])
         except ValueError as error:
-            raise ValueError(f"dmp.{error}") from None
+            raise ValueError(f"dmp.{error}") from error
         if inner.n_dims != 6:
             raise ValueError(f"dmp: expected 6 dimensions, got {inner.n_dims}")
         model = cls(**hyper)
         model._set_fitted(
             tuple(str(n) for n in names), inner,
-            _check_pose("start", data["start"]), _check_pose("goal", data["goal"]),
+            check_pose("start", data["start"]), check_pose("goal", data["goal"]),
         )
         return model

@@ -35,14 +35,14 @@ Implementation. Both formulations are one linear spring–damper per dimension p
 moving attractor ``e(t)`` (``e = g + f/K`` or ``e = g − (g − y0) x + f``). It is discretised
 exactly (matrix exponential, first-order hold of ``e``; :mod:`lfd_ros.models.transformation`):
 a rollout is one IIR filter run by :func:`scipy.signal.lfilter`, a control step one 2×4
-matrix product, and the phase is evaluated exactly on the demonstration's own grid (no
-one-step-ahead shift). The forcing term is exactly zero once the phase has ended
+matrix product (:class:`~lfd_ros.models.dmp_runner.DMPRunner`, which owns the state of an
+online run: :meth:`DMP.runner`), and the phase is evaluated exactly on the demonstration's
+own grid (no one-step-ahead shift). The forcing term is exactly zero once the phase has ended
 (``x ≤ exp(−α_x)``, i.e. ``t ≥ τ`` without phase stopping), so nothing drifts after τ.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -50,8 +50,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
-from lfd_ros.models.base import MotionModel, StepResult
+from lfd_ros.data.model_inputs import ModelInputs, describe_sources, model_inputs
+from lfd_ros.models.base import MotionModel
 from lfd_ros.models.bases import ALPHA_X, PhaseBasis, log_phase
+from lfd_ros.models.dmp_runner import TAU_RANGE, DMPRunner
 from lfd_ros.models.fitting import lwr_weights, ridge_weights
 from lfd_ros.models.inputs import (
     DemonstrationsLike,
@@ -60,7 +62,6 @@ from lfd_ros.models.inputs import (
     check_nonnegative,
     check_positive,
     check_vector,
-    derivatives,
 )
 from lfd_ros.models.transformation import simulate, simulate_nonuniform, transition
 
@@ -70,9 +71,6 @@ FORMULATIONS = ("ijspeert2013", "pastor2009")
 REGRESSIONS = ("ridge", "lwr")
 TYPE = "DMP"
 VERSION = 1
-#: Temporal scaling τ a model may run with, s: shorter is not a motion a robot can make
-#: (τ → 0 makes every step divide by it), longer is not one anybody waits for.
-TAU_RANGE = (1e-3, 1e4)
 #: Relative tolerance on the grid step under which a time grid counts as uniform.
 UNIFORM_GRID_RTOL = 1e-9
 
@@ -133,7 +131,6 @@ class DMPHyperparameters:
         self.alpha_phase_stop = alpha_phase_stop
         self.goal_tolerance = goal_tolerance
         self.amplitude_tolerance = amplitude_tolerance
-        self._started = False
 
     # ------------------------------------------------------------------ hyperparameters
 
@@ -183,7 +180,8 @@ class DMP(DMPHyperparameters, MotionModel):
     overlap : float
         Activation of a basis halfway to its neighbour, in (0, 1).
     alpha_goal : float, optional
-        Goal filter ``τ ġ_f = α_g (g − g_f)`` used by :meth:`set_goal` mid-motion; default
+        Goal filter ``τ ġ_f = α_g (g − g_f)`` used by :meth:`DMPRunner.set_goal
+        <lfd_ros.models.dmp_runner.DMPRunner.set_goal>` mid-motion; default
         ``α_z / 2`` (time constant ``τ / α_g``).
     alpha_phase_stop : float
         α_e ≥ 0 of phase stopping, 1/unit²; 0 disables it.
@@ -212,6 +210,9 @@ class DMP(DMPHyperparameters, MotionModel):
         Number of demonstrations fitted.
     basis_ : PhaseBasis
         The basis functions.
+    velocity_source_ : str
+        Where the fitting velocities came from
+        (:func:`~lfd_ros.data.model_inputs.describe_sources`). Set by ``fit`` only.
     """
 
     def _check_params(self) -> DMPParameters:
@@ -287,11 +288,15 @@ class DMP(DMPHyperparameters, MotionModel):
         demos = as_demonstration_set(demonstrations, positions)
         basis = PhaseBasis(params.n_weights, params.alpha_x, params.overlap)
         scaled = self._amplitude_scaled(demos, params)
-        phases, targets = [], []
-        for demo in demos:
-            lx, target = self._forcing_targets(demo, basis, scaled, params)
+        phases, targets, inputs = [], [], []
+        for index, demo in enumerate(demos):
+            # the velocity policy every model shares, with the shortest Savitzky–Golay window
+            # (fourth-order central differences): the forcing term needs the accelerations
+            prepared = model_inputs(demo, index=index, window_s=None)
+            lx, target = self._forcing_targets(demo, prepared, basis, scaled, params)
             phases.append(lx)
             targets.append(target)
+            inputs.append(prepared)
         lx_all = np.concatenate(phases)
         target_all = np.concatenate(targets)
         if params.regression == "ridge":
@@ -311,6 +316,7 @@ class DMP(DMPHyperparameters, MotionModel):
             scaled=scaled,
             n_demonstrations=len(demos),
         )
+        self.velocity_source_ = describe_sources(inputs)
         return self
 
     @staticmethod
@@ -328,6 +334,7 @@ class DMP(DMPHyperparameters, MotionModel):
     @staticmethod
     def _forcing_targets(
         demo: Demonstration,
+        prepared: ModelInputs,
         basis: PhaseBasis,
         scaled: NDArray[np.bool_],
         params: DMPParameters,
@@ -335,7 +342,7 @@ class DMP(DMPHyperparameters, MotionModel):
         """Log-phases (T',) and regression targets (T', D) of the samples before the end."""
         times = demo.times - demo.times[0]
         tau = demo.duration
-        velocities, accelerations = derivatives(demo)
+        velocities, accelerations = prepared.derivatives
         lx = log_phase(times, tau, params.alpha_x)
         n = int(np.count_nonzero(basis.is_active(lx)))  # times increase: a prefix
         lx = lx[:n]
@@ -378,7 +385,6 @@ class DMP(DMPHyperparameters, MotionModel):
         self.dt_ = float(dt)
         self.amplitude_scaled_ = np.array(scaled, dtype=bool)
         self.n_demonstrations_ = int(n_demonstrations)
-        self._prepare_online()
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "weights_"):
@@ -386,8 +392,9 @@ class DMP(DMPHyperparameters, MotionModel):
 
     # ------------------------------------------------------------------ open loop
 
-    def _effective_weights(self, start: FloatArray, goal: FloatArray) -> FloatArray:
-        """Weights W' with attractor ``e = g + x Σ ψ̄_i W'_i`` for this start and goal."""
+    def effective_weights(self, start: FloatArray, goal: FloatArray) -> FloatArray:
+        """Weights W', shape (N, D), of the attractor ``e = g + x Σ ψ̄_i W'_i`` for this
+        start y0 (D,) and goal g (D,): ``W (g − y0) / K`` (2013) or ``W + y0 − g`` (2009)."""
         p = self.params_
         if p.formulation == "ijspeert2013":
             amplitude = np.where(self.amplitude_scaled_, goal - start, 1.0)
@@ -449,7 +456,7 @@ class DMP(DMPHyperparameters, MotionModel):
         start, goal : array_like, shape (D,), optional
             y0 and g (default ``start_``, ``goal_``).
         tau : float, optional
-            Temporal scaling τ > 0, s (default :attr:`tau`, itself ``tau_`` unless set).
+            Temporal scaling τ > 0, s (default ``tau_``).
         start_velocity : array_like, shape (D,), optional
             ẏ(0) (default 0).
 
@@ -459,7 +466,7 @@ class DMP(DMPHyperparameters, MotionModel):
             ``times`` (T,), ``positions``, ``velocities`` and ``accelerations`` (T, D).
         """
         self._check_fitted()
-        tau = self._tau if tau is None else check_positive("tau", tau)
+        tau = self.tau_ if tau is None else check_positive("tau", tau)
         grid = self._grid(times, dt, duration, tau)
         y0 = self.start_ if start is None else check_vector("start", start, self.n_dims)
         g = self.goal_ if goal is None else check_vector("goal", goal, self.n_dims)
@@ -469,7 +476,7 @@ class DMP(DMPHyperparameters, MotionModel):
         )
         p = self.params_
         lx = log_phase(grid, tau, p.alpha_x)
-        attractor = self.basis_.shape_function(lx, self._effective_weights(y0, g))
+        attractor = self.basis_.shape_function(lx, self.effective_weights(y0, g))
         attractor += g
         if grid.size == 1:
             y, v = y0[None, :].copy(), v0[None, :].copy()
@@ -478,7 +485,7 @@ class DMP(DMPHyperparameters, MotionModel):
             fine, keep = self._refined(grid, tau)
             if fine is not grid:
                 attractor = self.basis_.shape_function(
-                    log_phase(fine, tau, p.alpha_x), self._effective_weights(y0, g)
+                    log_phase(fine, tau, p.alpha_x), self.effective_weights(y0, g)
                 )
                 attractor += g
             steps = np.diff(fine)
@@ -539,371 +546,24 @@ class DMP(DMPHyperparameters, MotionModel):
         return np.arange(n + 1) * step
 
     # ------------------------------------------------------------------ online
-    #
-    # The run state lives in one buffer (6, D) so that a tick is one 2×6 matrix product:
-    # rows y, ẏ, g_f(k), r(k), g_f(k+1), r(k+1), with the attractor e = g_f + c r where
-    # r = Σ_i ψ_i W'_i (un-normalised window sum) and c = x / Σ_i ψ_i. The matrix is
-    # [Φ | G0 | c_k G0 | G1 | c_{k+1} G1]; only its two c-columns change per tick.
-
-    def _prepare_online(self) -> None:
-        """Precompute everything :meth:`step` needs; reset the run state."""
-        d = self.n_dims
-        basis = self.basis_
-        n = basis.n_window
-        self._tau = self.tau_
-        self._goal = self.goal_.copy()
-        self._filtered_goal = self.goal_.copy()
-        self._y0 = self.start_.copy()
-        self._buffer = np.zeros((6, d))
-        self._weights_raw = np.ones((basis.n_bases, d + 1))  # [W | 1]
-        self._weights_raw[:, :-1] = self.weights_
-        self._weights_aug = self._weights_raw.copy()  # [W' | 1] for the current goal
-        self._window_change = np.zeros(d + 1)  # per-tick change of W' while g_f moves
-        # lψ_k = −κ(u ρ_k − 1)² = A_k + δ B_k + δ² C_k, u = 1 + δ = x / c_nearest and
-        # ρ_k = e^{kβ} for the offsets k = −(n−1) … n−1 (no cancellation for large κ).
-        rho = np.exp(basis.spacing * np.arange(-(n - 1), n))
-        kappa = basis.kappa
-        self._log_table = np.column_stack(
-            [-kappa * (rho - 1.0) ** 2, -2.0 * kappa * rho * (rho - 1.0), -kappa * rho * rho]
-        )  # (2n − 1, 3)
-        self._shape = (d,)
-        self._multiplicative = self.params_.formulation == "ijspeert2013"
-        self._parity = 1
-        self._coefficients = np.ones(3)
-        self._spacing = basis.spacing
-        self._inv_spacing = 1.0 / basis.spacing
-        self._half_window = basis.half_window
-        self._n_window = n
-        self._last_start = basis.n_bases - n
-        self._last_index = basis.n_bases - 1
-        self._lx_active = basis.log_end * (1.0 - 1e-9)
-        self._alpha_e = self.params_.alpha_phase_stop
-        self._step_dt = -1.0
-        self._goal_gap = 0.0
-        self._log_phase = 0.0
-        self._scale_prev = 0.0
-        self._started = False
-        self._refresh_weights()
-
-    def _refresh_weights(self) -> None:
-        self._weights_aug[:, :-1] = self._effective_weights(self._y0, self._filtered_goal)
-
-    def _substep_count(self, h: float) -> int:
-        """Internal steps per step of ``h`` s, so that the attractor is held (first order)
-        over at most the demonstration's sample step in phase time (``dt_ τ / τ_``)."""
-        finest = self.dt_ * self._tau / self.tau_
-        return max(1, math.ceil(h / finest * (1.0 - 1e-9)))
-
-    def _prepare_step(self, dt: float) -> None:
-        dt_checked = check_positive("dt", dt)
-        p = self.params_
-        substeps = self._substep_count(dt_checked)
-        self._substeps = range(substeps)
-        dt_checked /= substeps
-        step = transition(dt_checked, self._tau, p.alpha_z, p.beta_z)
-        matrices = np.zeros((2, 2, 6))
-        matrices[:, :, :2] = step.phi
-        # Parity 0 writes rows (2, 3): G1 there, G0 on the previous tick's rows (4, 5).
-        matrices[0, :, 2], matrices[0, :, 4] = step.g1, step.g0
-        matrices[1, :, 2], matrices[1, :, 4] = step.g0, step.g1
-        self._matrices = matrices
-        self._g0 = (float(step.g0[0]), float(step.g0[1]))
-        self._g1 = (float(step.g1[0]), float(step.g1[1]))
-        self._dlx = p.alpha_x * dt_checked / self._tau
-        self._goal_decay = math.exp(-p.alpha_goal * dt_checked / self._tau)
-        self._step_dt = dt
-        self._update_hot()
-
-    def __getstate__(self) -> dict[str, Any]:
-        """Copies (``copy.deepcopy``) drop the bundle of views used by :meth:`step`; it is
-        rebuilt from the copy's own arrays at its next step."""
-        state = self.__dict__.copy()
-        state.pop("_hot", None)
-        state["_step_dt"] = -1.0
-        return state
-
-    def _update_hot(self) -> None:
-        """Bundle what :meth:`step` reads every tick (one attribute load instead of 18)."""
-        self._hot = (
-            self._buffer, self._buffer[0], (self._matrices[0], self._matrices[1]),
-            (self._matrices[0].reshape(-1), self._matrices[1].reshape(-1)),
-            self._log_table, self._coefficients,
-            self._weights_aug, self._alpha_e, self._dlx, self._lx_active,
-            self._inv_spacing, self._spacing, self._last_index, self._half_window,
-            self._last_start, self._n_window, *self._g0, *self._g1,
-        )
-
-    @property
-    def tau(self) -> float:
-        """Temporal scaling τ, s, used by :meth:`step` and :meth:`rollout` (default
-        ``tau_``); may be changed mid-motion (τ = 2 τ_ is twice as slow)."""
-        self._check_fitted()
-        return self._tau
-
-    @tau.setter
-    def tau(self, value: float) -> None:
-        self._check_fitted()
-        self._tau = check_in_range("tau", value, *TAU_RANGE, "s")
-        self._step_dt = -1.0  # transition matrices depend on τ
 
     @property
     def goal(self) -> FloatArray:
-        """Target goal g, shape (D,) (the filtered goal tends to it)."""
+        """The demonstrated goal ``goal_``, shape (D,) (a copy; a run's goal is its
+        runner's)."""
         self._check_fitted()
-        return self._goal.copy()
+        return self.goal_.copy()
 
-    @property
-    def filtered_goal(self) -> FloatArray:
-        """Goal g_f the transformation system currently uses, shape (D,)."""
-        self._check_fitted()
-        return self._filtered_goal.copy()
-
-    @property
-    def phase(self) -> float:
-        """Current phase x of the online run (1 at start)."""
-        return math.exp(self._log_phase)
-
-    @property
-    def position(self) -> FloatArray:
-        """Current reference position y of the online run, shape (D,)."""
-        return self._buffer[0].copy()
-
-    @property
-    def velocity(self) -> FloatArray:
-        """Current reference velocity ẏ of the online run, shape (D,)."""
-        return self._buffer[1].copy()
-
-    @property
-    def attractor(self) -> FloatArray:
-        """Current moving attractor e of the run (``e = g_f + f/K`` in the 2013
-        formulation), shape (D,): ``ÿ = (K (e − y) − D τ ẏ) / τ²``."""
-        row = 4 if self._parity else 2
-        return self._buffer[row] + self._scale_prev * self._buffer[row + 1]
-
-    def set_goal(self, goal: ArrayLike) -> None:
-        """Change the goal. Before :meth:`start` it is used as is; during a run the
-        transformation system follows it through the filter ``τ ġ_f = α_g (g − g_f)``, so
-        position, velocity and acceleration stay continuous."""
-        self._check_fitted()
-        g = check_vector("goal", goal, self.n_dims)
-        self._goal = g
-        if not self._started:
-            self._filtered_goal = g.copy()
-            self._refresh_weights()
-            return
-        self._goal_gap = float(np.max(np.abs(g - self._filtered_goal)))
-
-    def _advance_goal(self, row: int) -> FloatArray | None:
-        """One tick of the goal filter into ``buffer[row]``.
-
-        Returns the per-tick correction of the raw window ``[W | 1]`` while g_f moves —
-        a factor ``(g_f − y0)/K`` (2013) or an offset ``y0 − g_f`` (2009), shape (D+1,) —
-        or None once it has settled (then the precomputed W' is refreshed, once)."""
-        decay = self._goal_decay
-        gap = self._goal_gap * decay
-        goal = self._goal
-        buffer = self._buffer
-        if gap <= 1e-14 * (1.0 + float(np.max(np.abs(goal)))):
-            self._filtered_goal = goal.copy()
-            self._goal_gap = 0.0
-            self._refresh_weights()
-            buffer[2] = buffer[4] = self._filtered_goal
-            return None
-        self._filtered_goal = goal + (self._filtered_goal - goal) * decay
-        self._goal_gap = gap
-        buffer[row] = self._filtered_goal
-        change = self._window_change
-        p = self.params_
-        if p.formulation == "ijspeert2013":
-            amplitude = np.where(self.amplitude_scaled_, self._filtered_goal - self._y0, 1.0)
-            change[:-1] = amplitude / p.stiffness
-            change[-1] = 1.0
-        else:
-            change[:-1] = self._y0 - self._filtered_goal
-            change[-1] = 0.0
-        return change
-
-    def start(
-        self,
-        state: ArrayLike,
-        velocity: ArrayLike | None = None,
-        *,
-        goal: ArrayLike | None = None,
-        tau: float | None = None,
-    ) -> None:
-        """Begin an online run from the measured state.
-
-        Parameters
-        ----------
-        state : array_like, shape (D,)
-            Measured position; becomes y(0) and y0.
-        velocity : array_like, shape (D,), optional
-            Measured velocity ẏ(0) (default 0).
-        goal : array_like, shape (D,), optional
-            Goal (default: the current :attr:`goal`, ``goal_`` after fitting).
-        tau : float, optional
-            Temporal scaling τ (default: the current :attr:`tau`).
-        """
-        self._check_fitted()
-        y0 = check_vector("state", state, self.n_dims)
-        v0 = (
-            np.zeros(self.n_dims) if velocity is None
-            else check_vector("velocity", velocity, self.n_dims)
-        )
-        if tau is not None:
-            self.tau = tau
-        if goal is not None:
-            self._goal = check_vector("goal", goal, self.n_dims)
-        self._filtered_goal = self._goal.copy()
-        self._goal_gap = 0.0
-        self._y0 = y0
-        self._refresh_weights()
-        self._log_phase = 0.0
-        buffer = self._buffer
-        buffer[0] = y0
-        buffer[1] = v0
-        buffer[2] = buffer[4] = self._filtered_goal
-        self._parity = 1  # the first tick writes rows (2, 3); rows (4, 5) hold t = 0
-        self._scale_prev = self._window_sum(0.0, self._weights_aug, buffer[5])
-        self._step_dt = -1.0
-        self._started = True
-
-    def _window_sum(self, lx: float, weights: FloatArray, out: FloatArray) -> float:
-        """``out ← Σ_i ψ_i(x) W_i`` over the window; returns ``c = x / Σ_i ψ_i`` (0 once
-        the phase has ended, so the forcing term is exactly zero)."""
-        if lx <= self._lx_active:
-            return 0.0
-        index = int(0.5 - lx * self._inv_spacing)
-        if index > self._last_index:
-            index = self._last_index
-        first = index - self._half_window
-        if first < 0:
-            first = 0
-        elif first > self._last_start:
-            first = self._last_start
-        n = self._n_window
-        offset = first - index + n - 1
-        delta = math.expm1(lx + index * self._spacing)
-        coefficients = self._coefficients
-        coefficients[1] = delta
-        coefficients[2] = delta * delta
-        psi = np.exp(self._log_table[offset : offset + n].dot(coefficients))
-        sums = psi.dot(weights[first : first + n])
-        out[:] = sums[:-1]
-        return math.exp(lx) / sums[-1]
-
-    def step(self, state: FloatArray, dt: float) -> StepResult:
-        """Advance the run by one control tick.
-
-        Parameters
-        ----------
-        state : ndarray, shape (D,)
-            Measured position ỹ; drives phase stopping ``τ ẋ = −α_x x / (1 + α_e ‖ỹ − y‖²)``
-            with y the reference of the previous tick (when ``alpha_phase_stop > 0``).
-        dt : float
-            Tick, s (> 0); the transition is cached while dt and τ stay the same. A tick
-            longer than the demonstration's sample step is split into equal internal
-            steps (the measured state is used once), so any rate gives the same motion.
-
-        Returns
-        -------
-        StepResult
-            ``position`` and ``velocity``: the reference y, ẏ at the end of the tick;
-            ``done``: phase ended and both ỹ and y within ``goal_tolerance`` of g.
+    def runner(self) -> DMPRunner:
+        """A fresh online run of this DMP (:class:`~lfd_ros.models.dmp_runner.DMPRunner`);
+        running it leaves the model unchanged.
 
         Raises
         ------
-        RuntimeError
-            :meth:`start` was not called.
         ValueError
-            ``dt ≤ 0``, or a state of the wrong shape or (with phase stopping) not finite.
+            The DMP is not fitted.
         """
-        # Hot path (≈ 4 µs): everything is precomputed, Python floats where numpy's
-        # per-call overhead would dominate, one 2×6 matrix product for the transition.
-        if not self._started:
-            raise RuntimeError("call start(state) before step()")
-        if state.__class__ is not np.ndarray:
-            state = np.asarray(state, dtype=np.float64)
-        if state.shape != self._shape:
-            raise ValueError(f"state must have shape ({self.n_dims},), got {state.shape}")
-        if dt != self._step_dt:
-            self._prepare_step(dt)
-        (
-            buffer, reference, matrices, flats, table, coefficients, weights, alpha_e, dlx,
-            lx_active, inv_spacing, spacing, last_index, half_window, last_start, n,
-            g0a, g0b, g1a, g1b,
-        ) = self._hot
-        slowdown = 1.0
-        if alpha_e:
-            error = math.dist(state.tolist(), reference.tolist())  # ‖ỹ − y‖, in C
-            if not math.isfinite(error):
-                raise ValueError(f"state has a NaN or inf value: {state.tolist()}")
-            slowdown = 1.0 + alpha_e * error * error
-        for _ in self._substeps:  # one internal step unless dt > dt_
-            lx = self._log_phase - dlx / slowdown
-            self._log_phase = lx
-            # Ping-pong: this step writes g_f, r into rows (2, 3) or (4, 5), the other
-            # pair holds the previous step's; the matching matrix has G1 / G0 there.
-            parity = self._parity = 1 - self._parity
-            matrix = matrices[parity]
-            row = 2 + 2 * parity
-            change = self._advance_goal(row) if self._goal_gap else None
-            scale = 0.0
-            if lx > lx_active:
-                index = int(0.5 - lx * inv_spacing)
-                if index > last_index:
-                    index = last_index
-                first = index - half_window
-                if first < 0:
-                    first = 0
-                elif first > last_start:
-                    first = last_start
-                offset = first - index + n - 1
-                delta = math.expm1(lx + index * spacing)
-                coefficients[1] = delta
-                coefficients[2] = delta * delta
-                psi = np.exp(table[offset : offset + n].dot(coefficients))
-                if change is None:
-                    sums = psi.dot(weights[first : first + n])
-                elif self._multiplicative:
-                    sums = psi.dot(self._weights_raw[first : first + n] * change)
-                else:
-                    sums = psi.dot(self._weights_raw[first : first + n] + change)
-                buffer[row + 1] = sums[:-1]
-                scale = math.exp(lx) / sums[-1]
-            previous = self._scale_prev
-            self._scale_prev = scale
-            flat = flats[parity]  # flat view of matrix; c-columns 3 and 5 (+6: 2nd row)
-            if parity:  # new data in rows 4, 5
-                flat[5] = g1a * scale
-                flat[11] = g1b * scale
-                flat[3] = g0a * previous
-                flat[9] = g0b * previous
-            else:
-                flat[3] = g1a * scale
-                flat[9] = g1b * scale
-                flat[5] = g0a * previous
-                flat[11] = g0b * previous
-            new = matrix.dot(buffer)
-            buffer[:2] = new
-        done = False
-        if scale == 0.0 and lx <= lx_active:
-            tolerance = self.params_.goal_tolerance
-            done = bool(
-                np.max(np.abs(new[0] - self._goal)) <= tolerance
-                and np.max(np.abs(state - self._goal)) <= tolerance
-            )
-        return StepResult(new[0], new[1], done)
-
-    def velocity_at(self, state: ArrayLike) -> FloatArray:
-        """Reference velocity ẏ the run commands now, shape (D,).
-
-        A DMP's velocity is part of its own state, not a function of the measured one;
-        ``state`` is only checked for shape (it drives phase stopping in :meth:`step`).
-        """
-        self._check_fitted()
-        check_vector("state", state, self.n_dims)
-        return self._buffer[1].copy()
+        return DMPRunner(self)
 
     # ------------------------------------------------------------------ serialization
 
@@ -951,7 +611,7 @@ class DMP(DMPHyperparameters, MotionModel):
         try:
             params = model._check_params()
         except ValueError as error:
-            raise ValueError(f"hyperparameters: {error}") from None
+            raise ValueError(f"hyperparameters: {error}") from error
         names = _require(data, "names")
         if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
             raise ValueError("names: must be a non-empty list of strings")

@@ -5,12 +5,15 @@ target ``x*``; its state is the position alone (units of the demonstrations), an
 ``f(0) = 0``. This module gives them:
 
 * **data preparation** (:func:`prepare_ds_data`), the SEDS preprocessing of Khansari-Zadeh
-  & Billard (2011): velocities (measured, else Savitzky–Golay, else finite differences),
+  & Billard (2011): velocities by the policy every model shares
+  (:func:`lfd_ros.data.model_inputs.model_inputs`: recorded when consistent with the
+  positions, else Savitzky–Golay, else finite differences),
   translation so that every demonstration ends at the target and the target sits at the
   origin, trimming of the near-still samples at the start and end, and one appended sample
   at the target with zero velocity;
 * **the online interface** of :class:`~lfd_ros.models.base.MotionModel`
-  (:class:`DynamicalSystemModel`): ``start`` / ``step`` / ``velocity_at`` / ``set_goal``;
+  (:meth:`DynamicalSystemModel.runner`: a
+  :class:`~lfd_ros.models.dynamical_system_runner.DynamicalSystemRunner` per run);
 * **a step that cannot overshoot** (:func:`safe_step`) and **reproduction** from any start
   (:meth:`DynamicalSystemModel.reproduce`), which stops within a tolerance of the target.
 
@@ -30,14 +33,19 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
-from lfd_ros.data.preprocessing import DEFAULT_WINDOW_S, UNIFORM_RTOL, differentiate, ends_together
-from lfd_ros.models.base import MotionModel, StepResult
+from lfd_ros.data.model_inputs import model_inputs, model_inputs_set
+from lfd_ros.data.preprocessing import DEFAULT_WINDOW_S, ends_together
+from lfd_ros.models.base import MotionModel
+from lfd_ros.models.inputs import as_demonstration_set, check_vector
+
+if TYPE_CHECKING:
+    from lfd_ros.models.dynamical_system_runner import DynamicalSystemRunner
 
 FloatArray = NDArray[np.float64]
 
@@ -54,42 +62,16 @@ __all__ = [
 TRIM_FRACTION = 0.01
 
 
-def as_demonstration_set(
-    demos: DemonstrationSet | Demonstration | Iterable[Demonstration],
-) -> DemonstrationSet:
-    """A :class:`DemonstrationSet` from a set, one demonstration, or an iterable of them.
+def demo_velocities(demo: Demonstration, index: int | None = None) -> FloatArray:
+    """Velocities of a demonstration for a DS model, shape (T, D), units/s.
 
-    Raises
-    ------
-    ValueError
-        Empty input, or an element that is not a :class:`Demonstration`.
+    The velocity policy of :func:`lfd_ros.data.model_inputs.model_inputs` (window
+    ``DEFAULT_WINDOW_S``, cubic): recorded velocities when consistent with the positions
+    (else a :class:`~lfd_ros.errors.VelocityWarning` and estimates),
+    Savitzky–Golay on uniform sampling, ``numpy.gradient`` over the times otherwise.
     """
-    if isinstance(demos, DemonstrationSet):
-        return demos
-    if isinstance(demos, Demonstration):
-        return DemonstrationSet([demos])
-    items = list(demos)
-    bad = [type(item).__name__ for item in items if not isinstance(item, Demonstration)]
-    if bad:
-        raise ValueError(f"expected Demonstration objects, got {', '.join(sorted(set(bad)))}")
-    return DemonstrationSet(items)
-
-
-def demo_velocities(demo: Demonstration) -> FloatArray:
-    """Velocities of a demonstration, shape (T, D), units/s.
-
-    ``demo.velocities`` when present; otherwise Savitzky–Golay derivatives
-    (:func:`lfd_ros.data.preprocessing.differentiate`, window ``DEFAULT_WINDOW_S``, cubic) when
-    the sampling is uniform and long enough; otherwise second-order finite differences
-    over the actual times (``numpy.gradient``).
-    """
-    if demo.velocities is not None:
-        return np.asarray(demo.velocities, dtype=np.float64)
-    steps = np.diff(demo.times)
-    mean_step = demo.duration / (demo.n_samples - 1)
-    if demo.n_samples >= 5 and np.max(np.abs(steps - mean_step)) <= UNIFORM_RTOL * mean_step:
-        return np.asarray(differentiate(demo, DEFAULT_WINDOW_S, 3).velocities)
-    return np.gradient(demo.positions, demo.times, axis=0)
+    return model_inputs(demo, index=index, window_s=DEFAULT_WINDOW_S,
+                        accelerations=False).velocities
 
 
 @dataclass(frozen=True)
@@ -109,6 +91,9 @@ class DSData:
         Median sample step of the demonstrations, s.
     duration : float
         Longest demonstration duration, s.
+    velocity_source : str
+        Where the velocities came from
+        (:func:`~lfd_ros.data.model_inputs.describe_sources`), e.g. ``"recorded"``.
     """
 
     positions: list[FloatArray]
@@ -117,6 +102,7 @@ class DSData:
     names: tuple[str, ...]
     dt: float
     duration: float
+    velocity_source: str = ""
 
     def stacked(self, stride: int = 1) -> tuple[FloatArray, FloatArray]:
         """All samples, every ``stride``-th of each demonstration plus its last: (N, D) twice."""
@@ -143,7 +129,10 @@ def prepare_ds_data(
 ) -> DSData:
     """SEDS preprocessing of demonstrations (no Python loop over samples).
 
-    1. velocities ``v`` from :func:`demo_velocities` (before anything is cut);
+    1. velocities ``v`` by the velocity policy of
+       :func:`~lfd_ros.data.model_inputs.model_inputs` (before anything is cut): recorded
+       ones when consistent with the positions, else Savitzky–Golay (uniform sampling,
+       window ``DEFAULT_WINDOW_S``), else ``numpy.gradient`` over the times;
     2. target ``x* = (1/M) Σ_m x_end^(m)``; with ``shift_to_target`` every demonstration is
        translated by ``x* − x_end^(m)`` so that it ends at x* (otherwise they must already
        end together, within ``1e-6`` of their extent); positions become ``x − x*``;
@@ -151,6 +140,12 @@ def prepare_ds_data(
        dropped, ``‖v‖ ≤ trim_speed`` counting as still (default: ``TRIM_FRACTION`` × the
        median speed);
     4. a final sample ``(x − x* = 0, v = 0)`` is appended (SEDS needs f(0) = 0).
+
+    Warns
+    -----
+    VelocityWarning
+        A demonstration's recorded velocities disagree with its positions (and are
+        replaced by estimates).
 
     Raises
     ------
@@ -161,7 +156,8 @@ def prepare_ds_data(
     """
     demo_set = as_demonstration_set(demos)
     first = demo_set[0]
-    velocities = [demo_velocities(demo) for demo in demo_set]
+    inputs, source = model_inputs_set(demo_set, window_s=DEFAULT_WINDOW_S, accelerations=False)
+    velocities = [item.velocities for item in inputs]
     ends = np.stack([demo.goal for demo in demo_set])
     target = ends.mean(axis=0)
     if not shift_to_target:
@@ -204,6 +200,7 @@ def prepare_ds_data(
         names=demo_set.names,
         dt=float(np.median(steps)),
         duration=max(demo.duration for demo in demo_set),
+        velocity_source=source,
     )
 
 
@@ -222,27 +219,20 @@ def safe_step(relative: FloatArray, velocity: FloatArray, dt: float) -> float:
 
 
 def _vector(name: str, value: ArrayLike, n_dims: int) -> FloatArray:
-    if value.__class__ is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
-        array = value  # the control loop's case: no conversion
-    else:
-        array = np.asarray(value, dtype=np.float64).reshape(-1)
-    if array.shape != (n_dims,):
-        raise ValueError(f"{name} must have shape ({n_dims},), got {np.shape(value)}")
-    if not math.isfinite(float(array.dot(array))):  # NaN/inf in any component
-        raise ValueError(f"{name} has NaN or inf values: {array.tolist()}")
-    return array
+    """:func:`~lfd_ros.models.inputs.check_vector` without a copy (the control loop's path)."""
+    return check_vector(name, value, n_dims, copy=False)
 
 
 class DynamicalSystemModel(MotionModel):
-    """Base of DS models ``ẋ = f(x − x*)``: online stepping, reproduction, goal changes.
+    """Base of DS models ``ẋ = f(x − x*)``: runners, the field, reproduction.
 
     Subclasses fit ``f`` and implement :meth:`_field` (one point) and
     :meth:`_field_batch` (many points), both on positions relative to the target.
 
     Hyperparameters shared by subclasses (set in their ``__init__``):
     ``goal_tolerance`` (units; default 1 % of the median start-to-target distance of the
-    demonstrations) and ``goal_time_constant`` (s, >= 0: after :meth:`set_goal` during a
-    motion, the attractor moves to the new goal as ``a ← g + (a − g) e^{−dt/τ}``, so the
+    demonstrations) and ``goal_time_constant`` (s, >= 0: after a runner's ``set_goal``
+    during a motion, the attractor moves to the new goal as ``a ← g + (a − g) e^{−dt/τ}``, so the
     commanded velocity changes continuously instead of jumping; 0 moves it at once).
 
     Fitted attributes: ``names_``, ``target_`` (x*, shape (D,)), ``goal_tolerance_``,
@@ -293,9 +283,8 @@ class DynamicalSystemModel(MotionModel):
         self._reset_online()
 
     def _reset_online(self) -> None:
-        self._goal = self.target_.copy()
-        self._attractor = self._goal  # `is` the goal: settled
-        self._running = False
+        """Nothing to reset: a fitted model holds no run state (its runners do,
+        :class:`~lfd_ros.models.dynamical_system_runner.DynamicalSystemRunner`)."""
 
     def _check_time_constant(self) -> None:
         tau = self.goal_time_constant
@@ -328,67 +317,24 @@ class DynamicalSystemModel(MotionModel):
 
     @property
     def goal(self) -> FloatArray:
-        """Target x* the motion converges to, shape (D,)."""
-        return self._goal.copy()
+        """The fitted target x* (``target_``), shape (D,) (a copy; a run's goal is its
+        runner's)."""
+        return self.target_.copy()
 
-    def set_goal(self, goal: FloatArray) -> None:
-        """Move the target; during a motion the attractor follows with ``goal_time_constant``."""
-        new = _vector("goal", goal, self.n_dims).copy()
-        self._goal = new
-        if not self._running or self.goal_time_constant == 0:
-            self._attractor = new  # the goal itself: settled
+    def runner(self) -> DynamicalSystemRunner:
+        """A fresh online run of this model
+        (:class:`~lfd_ros.models.dynamical_system_runner.DynamicalSystemRunner`); running
+        it leaves the model unchanged."""
+        from lfd_ros.models.dynamical_system_runner import DynamicalSystemRunner  # imports this
 
-    def start(self, state: FloatArray, velocity: FloatArray | None = None) -> None:
-        """Begin a run from ``state`` (shape (D,)). A first-order DS ignores ``velocity``."""
-        _vector("state", state, self.n_dims)
-        if velocity is not None:
-            _vector("velocity", velocity, self.n_dims)
-        self._attractor = self._goal  # settled on the goal (step() never writes into it)
-        self._running = True
-
-    def velocity_at(self, state: FloatArray) -> FloatArray:
-        """``f(x − a)`` at ``state`` for the current attractor ``a``, shape (D,), units/s."""
-        return self._field(_vector("state", state, self.n_dims) - self._attractor)
+        return DynamicalSystemRunner(self)
 
     def velocity_field(self, positions: ArrayLike) -> FloatArray:
         """``f(x − x*)`` at many positions (N, D) → (N, D), for the goal ``x*``."""
         points = np.asarray(positions, dtype=np.float64)
         if points.ndim != 2 or points.shape[1] != self.n_dims:
             raise ValueError(f"positions must have shape (N, {self.n_dims}), got {points.shape}")
-        return self._field_batch(points - self._goal)
-
-    def step(self, state: FloatArray, dt: float) -> StepResult:
-        """One tick from the measured ``state``: a safe Euler step of ``dt`` seconds.
-
-        Returns the reference position ``x + s v``, the velocity ``(s / dt) v`` and
-        ``done`` once that position is within ``goal_tolerance_`` of the goal (and the
-        attractor has reached the goal).
-        """
-        # Control-loop hot path: scalar checks, and the attractor filter only while it moves.
-        x = _vector("state", state, self.n_dims)
-        if not 0.0 < dt < math.inf or isinstance(dt, bool):
-            raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-        if not self._running:
-            self.start(x)
-        goal = self._goal
-        tolerance = self.goal_tolerance_
-        if self._attractor is not goal:  # moving towards a new goal (see set_goal)
-            tau = self.goal_time_constant
-            lag = (self._attractor - goal) * (math.exp(-dt / tau) if tau > 0 else 0.0)
-            if float(lag.dot(lag)) <= (1e-6 * tolerance) ** 2:
-                self._attractor = goal  # arrived: shared, so `is` tells it has settled
-            else:
-                self._attractor = goal + lag
-        relative = x - self._attractor
-        velocity = self._field(relative)
-        s = safe_step(relative, velocity, dt)
-        position = x + s * velocity
-        error = position - goal
-        done = float(error.dot(error)) <= tolerance * tolerance
-        if done and self._attractor is not goal:
-            lag = self._attractor - goal
-            done = float(lag.dot(lag)) <= tolerance * tolerance
-        return StepResult(position=position, velocity=velocity * (s / dt), done=done)
+        return self._field_batch(points - self.target_)
 
     # -- offline -------------------------------------------------------------------------
 
@@ -430,7 +376,7 @@ class DynamicalSystemModel(MotionModel):
         limit = 50.0 * self.duration_ if max_duration is None else float(max_duration)
         radius = self.goal_tolerance_ if tolerance is None else float(tolerance)
         n_max = max(1, math.ceil(limit / step))
-        goal = self._goal
+        goal = self.target_
         positions = [x]
         velocities = []
         times = [0.0]

@@ -31,6 +31,7 @@ way the first M-step starts from those labels.
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
 import numpy as np
@@ -38,11 +39,18 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import cholesky, solve_triangular
 from scipy.special import logsumexp
 
+from lfd_ros.errors import ConvergenceWarning
 from lfd_ros.models.clustering import dbscan, default_eps, kmeans, nearest
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["GaussianMixture", "InitMethod", "gaussian_log_density", "n_gmm_parameters"]
+__all__ = [
+    "ConvergenceWarning",
+    "GaussianMixture",
+    "InitMethod",
+    "gaussian_log_density",
+    "n_gmm_parameters",
+]
 
 InitMethod = Literal["kmeans", "dbscan"]
 
@@ -112,6 +120,9 @@ class GaussianMixture:
         Penalised objective L(θ) at the same points; never decreases.
     n_iter_ : int
     converged_ : bool
+        Whether the objective's last improvement fell below ``tol`` within ``max_iter``
+        iterations; when it did not (and ``max_iter > 0``), ``fit`` warns with a
+        :class:`ConvergenceWarning`.
     reg_ : float
         λ actually added (units of x squared).
     """
@@ -179,6 +190,12 @@ class GaussianMixture:
     def fit(self, x: ArrayLike) -> GaussianMixture:
         """Fit to samples ``x`` of shape (N, D); returns ``self``.
 
+        Warns
+        -----
+        ConvergenceWarning
+            EM used its ``max_iter`` (> 0) iterations without converging (``converged_``
+            is False).
+
         Raises
         ------
         ValueError
@@ -211,6 +228,15 @@ class GaussianMixture:
                 break
             self._m_step(data, np.exp(log_prob - norm[:, None]))
             self.n_iter_ = iteration + 1
+        if not self.converged_ and self.max_iter > 0:
+            history = self.objective_history_
+            warnings.warn(
+                f"GaussianMixture: EM did not converge in max_iter={int(self.max_iter)} "
+                f"iterations (last improvement {history[-1] - history[-2]:.3g} nats per sample, "
+                f"tol={self.tol:g}); increase max_iter or tol",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
         return self
 
     def _record(self, norm: FloatArray, epsilon: float) -> None:

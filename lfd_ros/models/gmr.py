@@ -264,6 +264,13 @@ class GMRDynamics(DynamicalSystemModel):
     ----------
     names_, target_, priors_ (K,), means_ (K, 2D), covariances_ (K, 2D, 2D), gmm_ (the
     fitted :class:`GaussianMixture`; None after :meth:`from_dict`), goal_tolerance_, dt_.
+    converged_ : bool
+        Whether EM converged (else ``fit`` warned with a
+        :class:`~lfd_ros.models.gmm.ConvergenceWarning`). Set by ``fit`` only.
+    velocity_source_ : str
+        Where the fitting velocities came from
+        (:func:`~lfd_ros.data.model_inputs.describe_sources`): ``"recorded"``,
+        ``"savitzky_golay"``, ``"gradient"`` or a mix. Set by ``fit`` only.
     """
 
     TYPE: ClassVar[str] = "gmr"
@@ -299,7 +306,18 @@ class GMRDynamics(DynamicalSystemModel):
     def fit(
         self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]
     ) -> GMRDynamics:
-        """Fit to demonstrations (velocities measured or estimated); returns ``self``.
+        """Fit to demonstrations; returns ``self``.
+
+        Velocities follow the policy shared by every model
+        (:func:`lfd_ros.data.model_inputs.model_inputs`): the recorded ones when consistent
+        with the positions, else Savitzky–Golay (uniform sampling), else finite differences.
+
+        Warns
+        -----
+        VelocityWarning
+            Recorded velocities inconsistent with the positions (replaced by estimates).
+        ConvergenceWarning
+            EM did not converge within ``max_iter`` (``converged_`` is False).
 
         Raises
         ------
@@ -320,6 +338,8 @@ class GMRDynamics(DynamicalSystemModel):
                               max_iter=self.max_iter, random_state=self.random_state)
         gmm.fit(np.hstack([x, v]))
         self.gmm_: GaussianMixture | None = gmm
+        self.converged_ = bool(gmm.converged_)
+        self.velocity_source_ = data.velocity_source
         self._set_ds_state(data)
         self._set_mixture(gmm.priors_, gmm.means_, gmm.covariances_)
 
@@ -387,5 +407,5 @@ def _mixture_fields(data: dict[str, Any]) -> tuple[FloatArray, FloatArray, Float
         arrays = [np.asarray(data[key], dtype=np.float64)
                   for key in ("priors", "means", "covariances")]
     except (TypeError, ValueError) as error:
-        raise ValueError(f"priors/means/covariances: not numeric arrays ({error})") from None
+        raise ValueError(f"priors/means/covariances: not numeric arrays ({error})") from error
     return check_mixture(*arrays)

@@ -62,6 +62,32 @@ by ``h_k``.
 from the stored covariances — the matrices the velocity field then uses — and
 ``certificate_[k] = λ_max(A_k + A_kᵀ)`` is stored; every entry must be ``< 0``.
 
+**Conditioning.** The stored joint covariance ``M = [[Σ_x, Σ_x Aᵀ], [A Σ_x, A Σ_x Aᵀ + C]]``
+is positive definite whenever ``Σ_x ≻ 0`` and ``C ≻ 0``, but its inverse is
+``[[Σ_x⁻¹ + Aᵀ C⁻¹ A, −Aᵀ C⁻¹], [−C⁻¹ A, C⁻¹]]``: with a fast component (large ‖A_k‖, as
+500 Hz data with still ends give) and ``C`` at the floor δ I, its smallest eigenvalue is
+about ``δ / (1 + ‖A‖²)`` while its largest is about ``‖A‖² ‖Σ_x‖``, and the condition
+number passes ``1/ε_machine``: the covariance is no longer numerically positive definite,
+and building the GMR fails. For ``"mse"`` the ``C_k`` are not part of the objective (nor of
+the field), so they are floored at ``δ (1 + ‖A_k‖²) I`` (scaled units); then
+``‖M⁻¹‖ ≤ 4/δ``, the same bound as for ``Σ_x`` alone. For ``"likelihood"`` the fitted
+``C_k`` are kept, and a fit that still ends numerically singular raises a ValueError saying
+so and what to change.
+
+**Dimensions that do not move** (e.g. a joint held still in every demonstration, whose
+encoder is quantised but whose recorded velocity carries noise): their positions carry no
+information, their velocities only noise. Regressing that noise on positions that vary
+below the covariance floor gives huge gains ``A_k`` along the dimension, and the joint
+covariance ``[[Σ_x, Σ_x Aᵀ], [A Σ_x, A Σ_x Aᵀ + C]]`` — positive definite in exact
+arithmetic, smallest eigenvalue ``≈ δ / (1 + ‖A‖²)``, largest ``≈ ‖A‖² ‖Σ_x‖`` — then has a
+condition number beyond ``1/ε_machine``: it is no longer numerically positive definite.
+So a dimension whose RMS distance to the target is at most :data:`STILL_FRACTION` · s_x
+is left out of the optimisation (with a warning naming it) and added back afterwards as
+``ẋ_j = a (x_j − x*_j)``, the same in every component, with ``a`` the prior-weighted mean
+of ``tr(A_k) / D'`` of the learned dimensions (a first-order decay to the target at the
+demonstrations' own rate; ``a < 0`` keeps the certificate). Its gate factor is the same
+in every component, so the gates are those of the learned dimensions.
+
 **Subsampling**: fitting uses every ``ceil(N / max_samples)``-th sample of each
 demonstration (and its last), as the SEDS literature does; metrics may use all samples.
 """
@@ -69,6 +95,7 @@ demonstration (and its last), as the SEDS literature does; metrics may use all s
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterable, Sequence
 from typing import Any, ClassVar, Literal
 
@@ -80,7 +107,12 @@ from scipy.special import logsumexp
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.evaluation import metrics
 from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
-from lfd_ros.models.gmm import GaussianMixture, InitMethod, gaussian_log_density
+from lfd_ros.models.gmm import (
+    ConvergenceWarning,
+    GaussianMixture,
+    InitMethod,
+    gaussian_log_density,
+)
 from lfd_ros.models.gmr import (
     GaussianMixtureRegression,
     _check_k,
@@ -97,6 +129,7 @@ __all__ = [
     "DEFAULT_DIRECTION_WEIGHT",
     "DEFAULT_MARGIN",
     "SEDS",
+    "STILL_FRACTION",
     "Criterion",
     "Objective",
     "gmm_bic_scores",
@@ -112,6 +145,12 @@ DEFAULT_MARGIN: dict[str, float] = {"mse": 0.005, "likelihood": 0.01}
 #: Default ``direction_weight`` λ per objective: the weight of the direction term added to
 #: the mse objective, measured on LASA (``docs/seds.md``); the likelihood objective has none.
 DEFAULT_DIRECTION_WEIGHT: dict[str, float] = {"mse": 1.0, "likelihood": 0.0}
+
+#: A dimension whose RMS distance to the target, over the fitting samples, is at most this
+#: fraction of the RMS over all dimensions (s_x) does not move: it is not learned (see
+#: "Dimensions that do not move" in the module docstring). 1e-3 is the covariance floor
+#: √δ at the default δ = 1e-6.
+STILL_FRACTION = 1e-3
 
 #: Candidate K of the automatic choice (``select_n_components(criterion="gmm_bic")``).
 AUTO_CANDIDATES: tuple[int, ...] = tuple(range(3, 13))
@@ -399,6 +438,40 @@ def _residual_covariances(x: FloatArray, v: FloatArray, a: FloatArray, weights: 
     return 0.5 * (cov + np.swapaxes(cov, 1, 2))
 
 
+def _add_still_dimensions(
+    priors: FloatArray, means: FloatArray, covs: FloatArray, moving: NDArray[np.bool_],
+    x: FloatArray, sx: float, sv: float, delta: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The joint mixture of the moving dimensions (K, 2D') extended to all D dimensions.
+
+    Each still dimension j gets, in every component, ``μ_x = mean(x_j)``,
+    ``Σ_x = var(x_j) + δ s_x²``, ``A_jj = a`` (no coupling), ``μ_ẋ = a μ_x`` and
+    ``Σ_ẋẋ = a² Σ_x + C`` with ``C = δ s_ẋ² (1 + (a s_x / s_ẋ)²)`` (the floor of
+    "Conditioning"), ``a`` the prior-weighted mean of ``tr(A_k) / D'``
+    (1/s, < 0). ``x`` (N, D) are the unscaled fitting positions (relative to the target).
+    """
+    k = priors.shape[0]
+    d_in = int(moving.sum())
+    d = moving.size
+    sub_a = covs[:, d_in:, :d_in] @ np.linalg.inv(covs[:, :d_in, :d_in])  # A_k, (K, D', D')
+    rate = float(np.sum(priors * np.trace(sub_a, axis1=1, axis2=2)) / d_in)
+    index = np.concatenate([np.flatnonzero(moving), d + np.flatnonzero(moving)])
+    still = np.flatnonzero(~moving)
+    mean_x = x[:, still].mean(axis=0)
+    var_x = x[:, still].var(axis=0) + delta * sx * sx
+    full_means = np.zeros((k, 2 * d))
+    full_means[:, index] = means
+    full_means[:, still] = mean_x
+    full_means[:, d + still] = rate * mean_x
+    full_covs = np.zeros((k, 2 * d, 2 * d))
+    full_covs[:, index[:, None], index[None, :]] = covs
+    full_covs[:, still, still] = var_x
+    full_covs[:, d + still, still] = full_covs[:, still, d + still] = rate * var_x
+    gain = (rate * sx / sv) ** 2  # ‖A‖² in scaled units: C floored as for "mse"
+    full_covs[:, d + still, d + still] = rate * rate * var_x + delta * sv * sv * (1.0 + gain)
+    return priors, full_means, full_covs
+
+
 # ---------------------------------------------------------------------------------------
 # Model
 # ---------------------------------------------------------------------------------------
@@ -471,6 +544,16 @@ class SEDS(DynamicalSystemModel):
         λ used (``direction_weight`` or the objective's default).
     n_iter_ : int
         L-BFGS-B iterations. ``n_components_``, ``goal_tolerance_``, ``dt_`` as well.
+    converged_ : bool
+        Whether L-BFGS-B reported convergence for the fit kept (else ``fit`` warned with a
+        :class:`~lfd_ros.models.gmm.ConvergenceWarning`; ``optimizer_message_`` says why).
+        Set by ``fit`` only.
+    velocity_source_ : str
+        Where the fitting velocities came from
+        (:func:`~lfd_ros.data.model_inputs.describe_sources`). Set by ``fit`` only.
+    still_dimensions_ : tuple of str
+        Dimensions that do not move and were not learned (module docstring). Set by
+        ``fit`` only.
     """
 
     TYPE: ClassVar[str] = "seds"
@@ -539,15 +622,27 @@ class SEDS(DynamicalSystemModel):
     def fit(self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]) -> SEDS:
         """Fit to demonstrations; returns ``self`` with a verified certificate.
 
-        Velocities are the demonstrations' own when present, else Savitzky–Golay (uniform
-        sampling) or finite-difference estimates
-        (:func:`~lfd_ros.models.dynamical_system.demo_velocities`).
+        Velocities follow the policy shared by every model
+        (:func:`lfd_ros.data.model_inputs.model_inputs`): the demonstrations' own when
+        present and consistent with the positions, else Savitzky–Golay (uniform sampling),
+        else finite differences.
+
+        Warns
+        -----
+        VelocityWarning
+            Recorded velocities inconsistent with the positions (replaced by estimates).
+        UserWarning
+            A dimension does not move and is not learned (``still_dimensions_``).
+        ConvergenceWarning
+            L-BFGS-B stopped without converging (``converged_`` is False).
 
         Raises
         ------
         ValueError
             K larger than the fitting samples, demonstrations not ending together without
-            ``shift_to_target``, a still demonstration, or a bad hyperparameter.
+            ``shift_to_target``, a still demonstration, a fitted mixture that is
+            numerically singular (the message says what to change), or a bad
+            hyperparameter.
         """
         self._check_hyperparameters()
         data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
@@ -555,20 +650,36 @@ class SEDS(DynamicalSystemModel):
         self._fit_data(data)
         return self
 
-    def _scaled_samples(self, data: DSData) -> tuple[FloatArray, FloatArray, float, float]:
-        """Fitting samples in scaled units: ``(x / s_x, ẋ / s_ẋ, s_x, s_ẋ)``."""
+    def _all_scaled_samples(
+        self, data: DSData
+    ) -> tuple[FloatArray, FloatArray, float, float, NDArray[np.bool_]]:
+        """All fitting samples in scaled units, ``(x / s_x, ẋ / s_ẋ, s_x, s_ẋ, moving)``,
+        ``moving`` (D,) marking the dimensions that move (RMS > ``STILL_FRACTION``)."""
         x, v = data.stacked(fit_stride(data.n_samples, self.max_samples))
         sx = float(np.sqrt(np.mean(x * x))) or 1.0
         sv = float(np.sqrt(np.mean(v * v))) or 1.0
-        return x / sx, v / sv, sx, sv
+        xs = x / sx
+        moving = np.sqrt(np.mean(xs * xs, axis=0)) > STILL_FRACTION
+        return xs, v / sv, sx, sv, moving
+
+    def _scaled_samples(self, data: DSData) -> tuple[FloatArray, FloatArray, float, float]:
+        """Fitting samples of the moving dimensions in scaled units:
+        ``(x / s_x, ẋ / s_ẋ, s_x, s_ẋ)``."""
+        xs, vs, sx, sv, moving = self._all_scaled_samples(data)
+        if moving.all():
+            return xs, vs, sx, sv
+        return xs[:, moving], vs[:, moving], sx, sv
 
     def _initial_mixture(self, joint: FloatArray, k: int, seed: int | None) -> GaussianMixture:
         """The EM mixture of the scaled joint samples that an initial guess starts from
-        (``seed``: ``random_state`` for the first initialisation, see :func:`init_seeds`)."""
+        (``seed``: ``random_state`` for the first initialisation, see :func:`init_seeds`).
+        EM is capped at ``em_max_iter`` on purpose: its non-convergence is not warned."""
         delta = max(float(self.reg_covar), 1e-12)
         gmm = GaussianMixture(k, init=self.init, reg_covar=delta, max_iter=self.em_max_iter,
                               tol=1e-6, random_state=seed)
-        return gmm.fit(joint)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return gmm.fit(joint)
 
     def _margin(self) -> float:
         """ε actually used: ``stability_margin``, or the objective's default."""
@@ -589,7 +700,23 @@ class SEDS(DynamicalSystemModel):
         ``random_state`` gives, as :func:`gmm_bic_scores` computes it); the others are
         fitted with the seeds of :func:`init_seeds`.
         """
-        xs, vs, sx, sv = self._scaled_samples(data)
+        xs_all, vs_all, sx, sv, moving = self._all_scaled_samples(data)
+        self.still_dimensions_ = tuple(n for n, m in zip(data.names, moving) if not m)
+        if self.still_dimensions_:
+            rms = np.sqrt(np.mean(xs_all * xs_all, axis=0)) * sx
+            one = len(self.still_dimensions_) == 1
+            warnings.warn(
+                "SEDS: " + ", ".join(f"{name} (RMS distance to the target {rms[j]:.3g})"
+                                     for j, name in enumerate(data.names) if not moving[j])
+                + f" {'does' if one else 'do'} not move in any demonstration (at most "
+                f"{STILL_FRACTION:g} of the motion's RMS scale {sx:.3g}): "
+                f"{'its' if one else 'their'} covariance would be singular, so "
+                f"{'it is' if one else 'they are'} not learned; the velocity there is a "
+                "first-order decay to the target",
+                UserWarning,
+                stacklevel=3,
+            )
+        xs, vs = (xs_all, vs_all) if moving.all() else (xs_all[:, moving], vs_all[:, moving])
         k = _check_k(self.n_components, xs.shape[0])
         delta = max(float(self.reg_covar), 1e-12)
         joint = np.hstack([xs, vs])
@@ -621,9 +748,35 @@ class SEDS(DynamicalSystemModel):
         self.init_objectives_ = np.asarray(objectives)
         self.n_iter_ = int(result.nit)
         self.optimizer_message_ = str(result.message)
+        self.converged_ = bool(result.success)
+        self.velocity_source_ = data.velocity_source
+        if not self.converged_:
+            warnings.warn(
+                f"SEDS: L-BFGS-B stopped without converging after {self.n_iter_} iterations "
+                f"({self.optimizer_message_}; max_iter={int(self.max_iter)}, "
+                f"tol={float(self.tol):g}); the model is usable (its stability certificate "
+                "holds) but may fit the demonstrations less well than it could",
+                ConvergenceWarning,
+                stacklevel=3,
+            )
         priors, means, covs = self._joint_mixture(problem, theta, sx, sv)
+        if not moving.all():
+            priors, means, covs = _add_still_dimensions(
+                priors, means, covs, moving, xs_all * sx, sx, sv, delta)
         self._set_ds_state(data)
-        self._set_mixture(priors, means, covs)
+        try:
+            self._set_mixture(priors, means, covs)
+        except ValueError as err:
+            if "positive definite" not in str(err):
+                raise
+            cond = np.linalg.cond(covs).max()
+            raise ValueError(
+                f"SEDS: the fitted mixture is numerically singular (joint covariance "
+                f"condition number {cond:.3g}; position scale {sx:.3g}, velocity scale "
+                f"{sv:.3g}): some dimension's velocities vary where its positions barely "
+                f"do; increase reg_covar (now {float(self.reg_covar):g}), use fewer "
+                f"components (now {k}) or smooth the velocities (Preprocessing)"
+            ) from err
 
     def _joint_mixture(self, problem: _Problem, theta: FloatArray, sx: float,
                        sv: float) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -640,6 +793,11 @@ class SEDS(DynamicalSystemModel):
         else:
             h = _softmax_rows(log_gate).T
             cond = _residual_covariances(problem.X, problem.V, a, h, problem.delta)
+            # C does not enter the mse objective (nor the field): floor it at
+            # δ (1 + ‖A_k‖²) I so that the joint covariance stays as well conditioned as Σ_x
+            # (module docstring, "Conditioning").
+            gain = np.linalg.norm(a, ord=2, axis=(1, 2)) ** 2
+            cond = cond + (problem.delta * gain)[:, None, None] * problem.eye
         a_u = a * (sv / sx)
         sigma_u = sigma_x * sx**2
         cross = a_u @ sigma_u  # Σ_ẋx

@@ -1,10 +1,14 @@
-"""Learner node: fits a DMP or SEDS model from demonstration bags and publishes it.
+"""Learner node: fits a model (DMP, Cartesian DMP, SEDS, GMR …) from demonstration bags and
+publishes it.
 
 Parameters (defaults in ``config/learner.yaml``) describe one :class:`FitConfig` of the
-shared pipeline (:mod:`lfd_ros.pipeline`, the same as ``lfd fit``). The node fits at
-start when ``bag_paths`` is set and ``fit_on_start`` is true, and on every ``~/fit``
-request (``std_srvs/Trigger``: success with the fit summary as JSON, or failure with the
-reason). Fitting runs on a worker thread; the executor keeps serving callbacks.
+shared pipeline (:mod:`lfd_ros.pipeline`, the same as ``lfd fit``): ``model_type`` and one
+parameter per hyperparameter of :mod:`lfd_ros.models.registry` (``n_weights``,
+``phase_stop_gain``, ``n_components``, ``objective`` …; a fit uses those of the chosen
+type, the others are only range-checked). The node fits at start when ``bag_paths`` is set
+and ``fit_on_start`` is true, and on every ``~/fit`` request (``std_srvs/Trigger``: success
+with the fit summary as JSON, or failure with the reason). Fitting runs on a worker thread;
+the executor keeps serving callbacks.
 
 The model is published on ``~/model`` (``std_msgs/String``, the model's JSON dict) with
 reliable + transient-local QoS and depth 1, so a generator started later still gets it.
@@ -27,12 +31,35 @@ from std_srvs.srv import Trigger
 
 from lfd_ros.data.preprocessing import Preprocessing
 from lfd_ros.errors import LfdError
+from lfd_ros.models import registry
 from lfd_ros.models.serialization import model_to_json
-from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
+from lfd_ros.nodes.parameters import Check, Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import MODEL_QOS
-from lfd_ros.pipeline import MODEL_NAMES, OBJECTIVES, FitConfig, FitResult, fit
+from lfd_ros.pipeline import FitConfig, FitResult, fit
 
 STRINGS = Parameter.Type.STRING_ARRAY
+
+
+def model_specs() -> tuple[Spec, ...]:
+    """``model_type`` and one parameter per hyperparameter of the registry (default,
+    description and range from :func:`lfd_ros.models.registry.shared_hyperparameters`)."""
+    names = registry.model_names()
+    specs = [Spec("model_type", registry.DEFAULT_MODEL, " | ".join(names),
+                  check=one_of(*names))]
+    for hyperparameter in registry.shared_hyperparameters():
+        specs.append(Spec(hyperparameter.name, hyperparameter.default, hyperparameter.help,
+                          check=_check(hyperparameter)))
+    return tuple(specs)
+
+
+def _check(hyperparameter: registry.ResolvedHyperparameter) -> Check | None:
+    if hyperparameter.choices:
+        return one_of(*hyperparameter.choices)
+    low, high = hyperparameter.lowest, hyperparameter.maximum
+    if hyperparameter.kind in (int, float) and low is not None and high is not None:
+        return in_range(low, high)
+    return None
+
 
 SPECS = (
     Spec("bag_paths", [], "bags (rosbag2 folders, .mcap, .db3, .bag) or folders of bags",
@@ -47,14 +74,7 @@ SPECS = (
     Spec("max_gap", 0.5, "pause (s) that starts a new demonstration",
          check=in_range(0.0, 1e6, low_open=True)),
     Spec("marker_topic", "", "std_msgs/Bool start/stop topic for split=marker"),
-    Spec("model_type", "dmp", "dmp | cartesian_dmp | seds | gmr", check=one_of(*MODEL_NAMES)),
-    Spec("n_weights", 50, "DMP basis functions per dimension (0 = automatic, DTW elbow)",
-         check=in_range(0, 100_000)),
-    Spec("n_components", 5, "SEDS/GMR Gaussians K (0 = automatic, BIC)",
-         check=in_range(0, 100)),
-    Spec("objective", "mse", "SEDS objective: mse | likelihood", check=one_of(*OBJECTIVES)),
-    Spec("phase_stop_gain", 100.0, "DMP phase stopping gain α_e, 1/unit² (0 = off)",
-         check=in_range(0.0, 1e12)),
+    *model_specs(),
     Spec("resample_hz", 100.0, "resample demonstrations to this rate (0 = keep)",
          check=in_range(0.0, 1e5)),
     Spec("smooth_window_s", 0.1, "Savitzky-Golay window, s (0 = no smoothing)",
@@ -84,10 +104,8 @@ def config_from_parameters(values: dict[str, Any]) -> FitConfig:
         max_gap=float(values["max_gap"]),
         marker_topic=values["marker_topic"] or None,
         model=values["model_type"],
-        n_weights=int(values["n_weights"]),
-        n_components=int(values["n_components"]),
-        objective=values["objective"],
-        phase_stop_gain=float(values["phase_stop_gain"]),
+        hyperparameters={h.name: values[h.name] for h in registry.shared_hyperparameters()
+                         if h.name in values},
         preprocessing=preprocessing,
         output=values["output_path"],
     )
@@ -129,7 +147,10 @@ class LearnerNode(Node):
             return False, str(err)
         self.last_result = result
         self._publisher.publish(String(data=text))
-        summary = json.dumps(result.summary())
+        details = result.summary()
+        if details.get("converged") is False:
+            self.get_logger().warning(f"the {details['model']} fit did not converge")
+        summary = json.dumps(details)
         self._summary_publisher.publish(String(data=summary))
         self.get_logger().info(f"fitted and published on {self._publisher.topic_name}: {summary}")
         return True, summary

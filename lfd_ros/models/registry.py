@@ -1,0 +1,560 @@
+"""The one registry of model types (ROS-free): what ``lfd fit``, the learner node, the
+fitting pipeline and the model files know about each kind of model.
+
+Each :class:`ModelType` names the type once (``"dmp"``, ``"cartesian_dmp"``, ``"seds"``,
+``"gmr"``: the ``--model`` choice, the ``model_type`` parameter and the ``type`` field of
+model files), points at its class (``"module:Class"``, imported when first needed), says how
+it is fitted, and lists the hyperparameters it exposes. A hyperparameter's default is read
+from the class's ``__init__`` signature (scikit-learn style), so it is written once, in the
+class; a pipeline default that differs from the class default is stated in its
+:class:`Hyperparameter` here. Everything else is derived:
+
+* :mod:`lfd_ros.models.serialization` looks classes up by ``type`` (and old spellings,
+  :attr:`ModelType.aliases`);
+* :mod:`lfd_ros.pipeline` validates and fits with :meth:`ModelType.resolve` and
+  :attr:`ModelType.fitter`;
+* ``lfd fit`` builds ``--model`` and one flag per :func:`shared_hyperparameters` entry;
+* the learner node declares one parameter per :func:`shared_hyperparameters` entry, and a
+  test checks ``config/learner.yaml`` against them.
+
+Models that expose a hyperparameter of the same name (``n_weights`` of both DMPs) share one
+flag and one learner parameter, so they must agree on its type and default.
+
+>>> from lfd_ros.models import registry
+>>> registry.model_names()
+('dmp', 'cartesian_dmp', 'seds', 'gmr')
+>>> registry.get("seds").defaults()
+{'n_components': 5, 'objective': 'mse'}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from lfd_ros.data.demonstration import DemonstrationSet
+from lfd_ros.models.base import MotionModel
+
+#: ``n_weights`` / ``n_components`` value meaning "choose automatically" (for the models
+#: whose :class:`Hyperparameter` has ``automatic`` set).
+AUTO = 0
+#: Model type of a :class:`~lfd_ros.pipeline.FitConfig`, ``lfd fit`` and the learner when
+#: none is given.
+DEFAULT_MODEL = "dmp"
+
+
+class _FromClass:
+    """Marker default: read the default from the model class's ``__init__`` signature."""
+
+    def __repr__(self) -> str:
+        return "FROM_CLASS"
+
+
+FROM_CLASS: Any = _FromClass()
+
+#: ``fitter(model_type, hyperparameters, demonstrations, random_state)`` → the fitted model
+#: and details for the fit summary. ``hyperparameters`` are resolved (every exposed one,
+#: validated, by registry name).
+Fitter = Callable[
+    ["ModelType", dict[str, Any], DemonstrationSet, "int | None"],
+    tuple[MotionModel, dict[str, Any]],
+]
+
+
+@dataclass(frozen=True)
+class Hyperparameter:
+    """One hyperparameter a model type exposes to ``lfd fit`` and the learner.
+
+    Attributes
+    ----------
+    name : str
+        Registry name: the ``FitConfig`` hyperparameter, the learner parameter and (with
+        ``-`` for ``_``) the ``lfd fit`` flag.
+    description : str
+        What it is, in a few words (units included).
+    argument : str
+        The model class's ``__init__`` argument it sets ("" = ``name``).
+    default : object
+        Pipeline default; :data:`FROM_CLASS` (the usual case) reads it from the class.
+    minimum, maximum : float or None
+        Bounds of a number (inclusive); None = unbounded.
+    choices : tuple of str
+        Allowed strings; empty = the ``Literal`` annotation of the class argument, if any.
+    automatic : str
+        For integers: how 0 (:data:`AUTO`) chooses the value, e.g. "DTW elbow"; "" = 0 is
+        not allowed.
+    """
+
+    name: str
+    description: str
+    argument: str = ""
+    default: Any = FROM_CLASS
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    automatic: str = ""
+
+    @property
+    def class_argument(self) -> str:
+        """The ``__init__`` argument of the model class this hyperparameter sets."""
+        return self.argument or self.name
+
+
+@dataclass(frozen=True)
+class ResolvedHyperparameter:
+    """A hyperparameter with its default and choices resolved, for one model type or merged
+    over every model type that exposes the name (:func:`shared_hyperparameters`).
+
+    Attributes
+    ----------
+    name : str
+    default : object
+        Its type is the hyperparameter's type (int, float, str or bool).
+    description : str
+        :attr:`Hyperparameter.description` with the choices, if any.
+    models : tuple of str
+        Model types exposing it.
+    minimum, maximum : float or None
+        Bounds of a number other than :data:`AUTO`.
+    choices : tuple of str
+    automatic : tuple of (str, str)
+        ``(model type, how)`` for the types where 0 means "choose automatically".
+    """
+
+    name: str
+    default: Any
+    description: str
+    models: tuple[str, ...]
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    automatic: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def kind(self) -> type:
+        """Type of the values: ``int``, ``float``, ``str`` or ``bool``."""
+        return type(self.default)
+
+    @property
+    def automatic_for(self) -> tuple[str, ...]:
+        """Model types for which 0 means "choose automatically"."""
+        return tuple(model for model, _ in self.automatic)
+
+    @property
+    def help(self) -> str:
+        """One line for ``lfd fit --help``, the learner parameter and config/learner.yaml:
+        the description, the models and what 0 means where it applies."""
+        automatic = "".join(f"; {AUTO} = automatic for {model}: {how}"
+                            for model, how in self.automatic)
+        return f"{self.description} [{', '.join(self.models)}]{automatic}"
+
+    @property
+    def lowest(self) -> float | None:
+        """Smallest accepted number, counting :data:`AUTO` where it applies."""
+        if self.automatic and self.minimum is not None:
+            return min(AUTO, self.minimum)
+        return self.minimum
+
+    def problem(self, value: Any) -> str | None:
+        """Why ``value`` is not valid ("<name> must be …, got …"), or None when it is."""
+        if self.kind is str:
+            if not isinstance(value, str):
+                return f"{self.name} must be a string, got {value!r}"
+            if self.choices and value not in self.choices:
+                return f"{self.name} must be one of {', '.join(self.choices)}, got {value!r}"
+            return None
+        if self.kind is bool:
+            return None if isinstance(value, bool) else (
+                f"{self.name} must be true or false, got {value!r}")
+        accepted = int if self.kind is int else (int, float)
+        if isinstance(value, accepted) and not isinstance(value, bool) \
+                and (self.lowest is None or value >= self.lowest) \
+                and (self.maximum is None or value <= self.maximum):
+            return None
+        wanted = "an integer" if self.kind is int else "a number"
+        automatic = f", or {AUTO} for automatic" if self.automatic else ""
+        return f"{self.name} must be {wanted} {self.range_text()}{automatic}, got {value!r}"
+
+    def range_text(self) -> str:
+        """The bounds other than :data:`AUTO` as text, e.g. "in [1, 100000]" or ">= 0"."""
+        low, high = self.minimum, self.maximum
+        if low is not None and high is not None:
+            return f"in [{low:g}, {high:g}]"
+        if low is not None:
+            return f">= {low:g}"
+        return f"<= {high:g}" if high is not None else "(any value)"
+
+
+def fit_with_constructor(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """The default :data:`Fitter`: ``Class(**hyperparameters).fit(demonstrations)``, with
+    ``random_state`` when the class takes one; no details."""
+    model = model_type.new_model(hyperparameters, random_state)
+    return model.fit(demonstrations), {}  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class ModelType:
+    """One registered model type.
+
+    Attributes
+    ----------
+    name : str
+        The one spelling: ``--model``, ``model_type``, ``FitConfig.model`` and the ``type``
+        field of model files.
+    class_path : str
+        ``"module:Class"`` of the :class:`~lfd_ros.models.base.MotionModel` subclass.
+    description : str
+        One line for help texts.
+    hyperparameters : tuple of Hyperparameter
+        What ``lfd fit`` and the learner expose.
+    fitter : Fitter
+        How the pipeline fits it (:func:`fit_with_constructor` unless the type has an
+        automatic choice or extra details to report).
+    aliases : tuple of str
+        Older spellings of the ``type`` field that model files may still carry.
+    common_target : bool
+        True for dynamical systems ``ẋ = f(x)`` that need every demonstration to end at
+        one target: the pipeline then shifts them to their mean goal unless told otherwise.
+    """
+
+    name: str
+    class_path: str
+    description: str
+    hyperparameters: tuple[Hyperparameter, ...] = ()
+    fitter: Fitter = field(default=fit_with_constructor)
+    aliases: tuple[str, ...] = ()
+    common_target: bool = False
+
+    def model_class(self) -> type[MotionModel]:
+        """The model class, imported on first use."""
+        module, _, name = self.class_path.partition(":")
+        cls: type[MotionModel] = getattr(importlib.import_module(module), name)
+        return cls
+
+    def hyperparameter(self, name: str) -> Hyperparameter:
+        """The declaration of hyperparameter ``name``; ValueError naming the known ones."""
+        for hyperparameter in self.hyperparameters:
+            if hyperparameter.name == name:
+                return hyperparameter
+        known = ", ".join(h.name for h in self.hyperparameters) or "none"
+        raise ValueError(f"model {self.name} has no hyperparameter {name!r} (it has: {known})")
+
+    def resolved(self) -> tuple[ResolvedHyperparameter, ...]:
+        """Every exposed hyperparameter with its default (from the class where not stated
+        here) and choices."""
+        cls = self.model_class()
+        parameters = inspect.signature(cls).parameters
+        try:
+            annotations = typing.get_type_hints(cls.__init__)
+        except (NameError, TypeError):  # an annotation that does not resolve: no choices
+            annotations = {}
+        resolved = []
+        for declared in self.hyperparameters:
+            argument = declared.class_argument
+            if argument not in parameters:
+                raise TypeError(f"{self.name}: {cls.__name__}.__init__ has no argument "
+                                f"{argument!r} for hyperparameter {declared.name}")
+            default = declared.default
+            if default is FROM_CLASS:
+                default = parameters[argument].default
+                if default is inspect.Parameter.empty:
+                    raise TypeError(f"{self.name}: {cls.__name__}.__init__ argument "
+                                    f"{argument!r} has no default; state one in the registry")
+            choices = declared.choices or _literal_choices(annotations.get(argument))
+            resolved.append(ResolvedHyperparameter(
+                name=declared.name,
+                default=default,
+                description=declared.description + (f": {' | '.join(choices)}" if choices else ""),
+                models=(self.name,),
+                minimum=declared.minimum,
+                maximum=declared.maximum,
+                choices=choices,
+                automatic=((self.name, declared.automatic),) if declared.automatic else (),
+            ))
+        return tuple(resolved)
+
+    def defaults(self) -> dict[str, Any]:
+        """Default of every exposed hyperparameter, by registry name."""
+        return {h.name: h.default for h in self.resolved()}
+
+    def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
+        """Every exposed hyperparameter: ``given`` values over the defaults, validated.
+
+        Names this model type does not expose are skipped (other types may take them;
+        :func:`validate_hyperparameters` refuses names no type takes). Raises ValueError
+        naming the hyperparameter and what is wrong.
+        """
+        values = {}
+        for hyperparameter in self.resolved():
+            value = given.get(hyperparameter.name, hyperparameter.default)
+            others = automatic_models(hyperparameter.name)
+            if _is_auto(value) and not hyperparameter.automatic and others:
+                raise ValueError(
+                    f"{hyperparameter.name}: automatic ({AUTO}) is for model "
+                    f"{', '.join(others)}; give {self.name} a number "
+                    f"{hyperparameter.range_text()}")
+            reason = hyperparameter.problem(value)
+            if reason:
+                raise ValueError(f"{reason} (model {self.name})")
+            values[hyperparameter.name] = value
+        return values
+
+    def constructor_arguments(self, hyperparameters: Mapping[str, Any]) -> dict[str, Any]:
+        """``hyperparameters`` (registry names) as the class's ``__init__`` arguments."""
+        return {h.class_argument: hyperparameters[h.name] for h in self.hyperparameters
+                if h.name in hyperparameters}
+
+    def new_model(
+        self, hyperparameters: Mapping[str, Any], random_state: int | None = FROM_CLASS
+    ) -> MotionModel:
+        """An unfitted model with these hyperparameters, and ``random_state`` when given
+        and the class takes one (:data:`FROM_CLASS`: the class's own default)."""
+        cls = self.model_class()
+        arguments = self.constructor_arguments(hyperparameters)
+        if random_state is not FROM_CLASS and "random_state" in inspect.signature(cls).parameters:
+            arguments["random_state"] = random_state
+        return cls(**arguments)
+
+
+def _is_auto(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value == AUTO
+
+
+def _literal_choices(annotation: Any) -> tuple[str, ...]:
+    if typing.get_origin(annotation) is typing.Literal:
+        return tuple(str(choice) for choice in typing.get_args(annotation))
+    return ()
+
+
+# ---------------------------------------------------------------------------- the registry
+
+_MODEL_TYPES: dict[str, ModelType] = {}
+
+
+def register(model_type: ModelType) -> ModelType:
+    """Add a model type; ValueError when its name or an alias is taken or a hyperparameter
+    is listed twice. Returns it (usable as a one-liner at module level)."""
+    taken = set(_MODEL_TYPES) | {alias for m in _MODEL_TYPES.values() for alias in m.aliases}
+    for spelling in (model_type.name, *model_type.aliases):
+        if spelling in taken:
+            raise ValueError(f"model type {spelling!r} is already registered")
+    names = [h.name for h in model_type.hyperparameters]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ValueError(f"model {model_type.name}: hyperparameter listed twice: "
+                         f"{', '.join(duplicates)}")
+    _MODEL_TYPES[model_type.name] = model_type
+    return model_type
+
+
+def unregister(name: str) -> None:
+    """Remove a registered model type (tests register and remove dummy types)."""
+    get(name)
+    del _MODEL_TYPES[name]
+
+
+def model_types() -> tuple[ModelType, ...]:
+    """Every registered model type, in registration order."""
+    return tuple(_MODEL_TYPES.values())
+
+
+def model_names() -> tuple[str, ...]:
+    """The name of every registered model type, in registration order."""
+    return tuple(_MODEL_TYPES)
+
+
+def get(name: str) -> ModelType:
+    """The model type called ``name``; ValueError naming the known types."""
+    model_type = _MODEL_TYPES.get(name)
+    if model_type is None:
+        raise ValueError(f"model must be one of {', '.join(_MODEL_TYPES)}, got {name!r}")
+    return model_type
+
+
+def for_type_field(type_field: str) -> ModelType | None:
+    """The model type a model file's ``type`` names (its name or an old alias), or None."""
+    for model_type in _MODEL_TYPES.values():
+        if type_field == model_type.name or type_field in model_type.aliases:
+            return model_type
+    return None
+
+
+def for_class(cls: type) -> ModelType | None:
+    """The model type whose class is ``cls`` (or its nearest registered base), or None.
+
+    Compares ``module:Class`` paths, so no other model module is imported.
+    """
+    by_path = {m.class_path: m for m in _MODEL_TYPES.values()}
+    for klass in cls.__mro__:
+        model_type = by_path.get(f"{klass.__module__}:{klass.__qualname__}")
+        if model_type is not None:
+            return model_type
+    return None
+
+
+def automatic_models(hyperparameter: str) -> tuple[str, ...]:
+    """Model types for which ``hyperparameter`` = 0 means "choose automatically"."""
+    return tuple(m.name for m in _MODEL_TYPES.values()
+                 if any(h.name == hyperparameter and h.automatic for h in m.hyperparameters))
+
+
+def shared_hyperparameters() -> tuple[ResolvedHyperparameter, ...]:
+    """Every hyperparameter name of any registered type, merged over the types exposing it:
+    one ``lfd fit`` flag and one learner parameter each.
+
+    Raises TypeError when two types expose one name with different defaults or types (one
+    flag and one parameter hold one default).
+    """
+    merged: dict[str, list[ResolvedHyperparameter]] = {}
+    for model_type in _MODEL_TYPES.values():
+        for resolved in model_type.resolved():
+            merged.setdefault(resolved.name, []).append(resolved)
+    shared = []
+    for name, variants in merged.items():
+        first = variants[0]
+        for other in variants[1:]:
+            if type(other.default) is not type(first.default) or other.default != first.default:
+                raise TypeError(
+                    f"hyperparameter {name}: model {other.models[0]} has default "
+                    f"{other.default!r}, model {first.models[0]} {first.default!r}; models "
+                    "sharing a name share one flag and learner parameter, so one default")
+        descriptions = list(dict.fromkeys(v.description for v in variants))
+        description = descriptions[0] if len(descriptions) == 1 else "; ".join(
+            f"{v.models[0]}: {v.description}" for v in variants)
+        minima = [v.minimum for v in variants if v.minimum is not None]
+        maxima = [v.maximum for v in variants if v.maximum is not None]
+        shared.append(ResolvedHyperparameter(
+            name=name,
+            default=first.default,
+            description=description,
+            models=tuple(m for v in variants for m in v.models),
+            minimum=min(minima) if len(minima) == len(variants) else None,
+            maximum=max(maxima) if len(maxima) == len(variants) else None,
+            choices=tuple(dict.fromkeys(c for v in variants for c in v.choices)),
+            automatic=tuple(pair for v in variants for pair in v.automatic),
+        ))
+    return tuple(shared)
+
+
+def validate_hyperparameters(model: str, given: Mapping[str, Any]) -> dict[str, Any]:
+    """Check ``given`` hyperparameters for a fit of ``model`` and return every
+    hyperparameter of ``model`` resolved (:meth:`ModelType.resolve`).
+
+    Names no registered type exposes are refused; values for the other types' names are
+    checked against their shared range (as the learner's parameters are) and not used.
+    """
+    model_type = get(model)
+    shared = {h.name: h for h in shared_hyperparameters()}
+    for name, value in given.items():
+        if name not in shared:
+            raise ValueError(f"hyperparameters: no model type takes {name!r} (known: "
+                             f"{', '.join(shared) or 'none'})")
+        reason = shared[name].problem(value)
+        if reason:
+            raise ValueError(reason)
+    return model_type.resolve(given)
+
+
+# ------------------------------------------------------------------------------- fitters
+
+def _fit_dmp(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """DMP; ``n_weights`` = 0 picks the number of basis functions by the DTW elbow."""
+    details: dict[str, Any] = {}
+    if hyperparameters["n_weights"] == AUTO:
+        from lfd_ros.models.selection import select_n_weights
+
+        selected = select_n_weights(demonstrations).n_weights
+        hyperparameters = {**hyperparameters, "n_weights": selected}
+        details["n_weights_selected"] = selected
+    model, _ = fit_with_constructor(model_type, hyperparameters, demonstrations, random_state)
+    return model, details
+
+
+def _fit_seds(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """SEDS; ``n_components`` = 0 picks K by the BIC of the EM mixture of ``[x; ẋ]``.
+    Details: the stability certificate's largest eigenvalue and whether it is < 0."""
+    import numpy as np
+
+    from lfd_ros.models.seds import AUTO_CANDIDATES, select_n_components
+
+    details: dict[str, Any] = {}
+    if hyperparameters["n_components"] == AUTO:
+        arguments = model_type.constructor_arguments(hyperparameters)
+        arguments.pop("n_components")
+        model, _ = select_n_components(demonstrations, candidates=AUTO_CANDIDATES,
+                                       criterion="gmm_bic", random_state=random_state,
+                                       **arguments)
+        details["n_components_selected"] = model.n_components_
+    else:
+        model, _ = fit_with_constructor(model_type, hyperparameters, demonstrations,
+                                        random_state)
+    certificate = getattr(model, "certificate_", None)
+    if certificate is not None:
+        details["certificate_max_eigenvalue"] = float(np.max(certificate))
+        details["certified"] = bool(np.max(certificate) < 0)
+    return model, details
+
+
+_DMP_BASES = Hyperparameter(
+    "n_weights", "basis functions per dimension", minimum=1, maximum=100_000)
+_PHASE_STOP_GAIN = Hyperparameter(
+    "phase_stop_gain", "phase stopping gain α_e while the robot lags, 1/unit² (0 = off)",
+    argument="alpha_phase_stop", default=100.0, minimum=0.0, maximum=1e12)
+_GAUSSIANS = Hyperparameter("n_components", "Gaussians K", minimum=1, maximum=100)
+
+register(ModelType(
+    name="dmp",
+    class_path="lfd_ros.models.dmp:DMP",
+    description="discrete DMP of any number of dimensions",
+    hyperparameters=(
+        dataclasses.replace(_DMP_BASES, automatic="DTW elbow"),
+        _PHASE_STOP_GAIN,
+    ),
+    fitter=_fit_dmp,
+    aliases=("DMP",),
+))
+register(ModelType(
+    name="cartesian_dmp",
+    class_path="lfd_ros.models.cartesian_dmp:CartesianDMP",
+    description="DMP of a pose: position and unit quaternion",
+    hyperparameters=(_DMP_BASES, _PHASE_STOP_GAIN),
+    aliases=("CartesianDMP",),
+))
+register(ModelType(
+    name="seds",
+    class_path="lfd_ros.models.seds:SEDS",
+    description="stable dynamical system x' = f(x) (SEDS)",
+    hyperparameters=(
+        dataclasses.replace(_GAUSSIANS, automatic="BIC of the EM mixture"),
+        Hyperparameter("objective", "fit objective"),
+    ),
+    fitter=_fit_seds,
+    common_target=True,
+))
+register(ModelType(
+    name="gmr",
+    class_path="lfd_ros.models.gmr:GMRDynamics",
+    description="unconstrained GMM/GMR dynamical system x' = f(x)",
+    hyperparameters=(_GAUSSIANS,),
+    common_target=True,
+))

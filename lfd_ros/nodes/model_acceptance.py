@@ -1,0 +1,112 @@
+"""Whether the generator takes a new model, and the control step that runs it.
+
+A model is refused (the previous one kept) when its dimension names are not in the state,
+the outputs cannot carry them, its goal is outside the workspace bounds, or its dry run
+(start and a few ticks on a copy, :func:`lfd_ros.control.model_check.dry_run`) fails.
+A model with the dimensions of the running one takes over its control step (hot swap:
+command history and last command carry on, within the acceleration limit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd_ros.control.model_check import check_goal, dry_run, model_starts
+from lfd_ros.control.safety import SafetyFilter
+from lfd_ros.control.step import ControlSettings, ControlStep
+from lfd_ros.data import conversions as conv
+from lfd_ros.errors import LfdError
+from lfd_ros.models.base import MotionModel
+from lfd_ros.nodes.command_outputs import CommandOutputs
+from lfd_ros.nodes.generator_parameters import control_settings, safety_for
+from lfd_ros.nodes.state_input import Extractor, StateInput
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["control_for", "reconfigure", "vet_goal", "vet_model"]
+
+
+def vet_model(model: MotionModel, state: StateInput, outputs: CommandOutputs,
+              values: dict[str, Any], period: float) -> tuple[Extractor, SafetyFilter]:
+    """Check ``model`` against the state, the outputs, the workspace and a dry run.
+
+    Parameters
+    ----------
+    model : MotionModel
+    state : StateInput
+        Offers the state's dimension names and builds the state extractor.
+    outputs : CommandOutputs
+    values : dict
+        The generator's parameter values (the limits).
+    period : float
+        Tick period of the dry run, s (from the newest state, else the model's start).
+
+    Returns
+    -------
+    extract : callable
+        State message → state vector in the model's dimensions.
+    safety : SafetyFilter
+        The limits for the model's dimensions.
+
+    Raises
+    ------
+    LfdError or ValueError
+        Why the model is refused.
+    """
+    names = tuple(model.names_)
+    available = state.names()
+    if available is not None and not set(names) <= set(available):
+        missing = sorted(set(names) - set(available))
+        raise LfdError(
+            f"model dimensions {missing} are not in the state ({', '.join(available)})")
+    outputs.check(names)
+    extract = state.extractor(names)
+    safety = safety_for(values, names)
+    check_goal(model.goal, names, safety.lower, safety.upper, what="model goal")
+    dry_run(model, model_starts(model, state.read(extract)), period)
+    return extract, safety
+
+
+def control_for(previous: ControlStep | None, model: MotionModel, safety: SafetyFilter,
+                settings: ControlSettings) -> ControlStep:
+    """The control step for an accepted ``model``: ``previous`` taking it over when the
+    dimensions match (continuing from its last command), else a new one (the caller has
+    commanded the old dimensions zero)."""
+    names = tuple(model.names_)
+    if previous is not None and tuple(previous.model.names_) == names:
+        safety.reset(previous.safety.last_command)
+        previous.swap(model, safety)
+        control = previous
+    else:
+        control = ControlStep(model, safety, settings)
+    quaternion = conv.QUATERNION_NAMES
+    control.quaternion = ([names.index(q) for q in quaternion]
+                          if set(quaternion) <= set(names) else None)
+    return control
+
+
+
+def reconfigure(control: ControlStep, values: dict[str, Any], period: float) -> None:
+    """New parameter ``values`` for a running control step: its limits (continuing from
+    the last command) and settings."""
+    safety = safety_for(values, tuple(control.model.names_))
+    safety.reset(control.safety.last_command)
+    control.swap(control.model, safety)
+    control.configure(control_settings(values, period))
+
+
+def vet_goal(goal: Sequence[float], control: ControlStep) -> FloatArray:
+    """A goal override for the running model, as an array.
+
+    Raises
+    ------
+    ModelCheckError
+        One value per model dimension is missing, or the goal is outside the bounds.
+    """
+    names, safety = tuple(control.model.names_), control.safety
+    check_goal(goal, names, safety.lower, safety.upper, what="~/goal")
+    return np.asarray(goal, dtype=np.float64)
