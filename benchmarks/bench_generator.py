@@ -101,16 +101,21 @@ def plain_loop(rate: float, seconds: float) -> np.ndarray:
     return wakes
 
 
+
+def _start_simulator(domain: int) -> subprocess.Popen[bytes]:
+    """A sim_robot process at 1 kHz in ``domain`` (the state the generator takes)."""
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen(
+        [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
+         "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
 def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
                   domain: int) -> list[dict]:
     """With the simulator publishing and this process's DDS receiving, ``repeats`` times:
     the plain loop, the generator on its deadline loop, then on an rclpy timer, for
     ``seconds`` each (the same background load for all, alternating so that slow drifts of
     the machine hit all three)."""
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
-    sim = subprocess.Popen(
-        [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
-         "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sim = _start_simulator(domain)
     runs = []
     try:
         with RosHarness(domain_id=domain) as ros:
@@ -164,10 +169,7 @@ def compare_tick(rate: float, seconds: float, repeats: int, model_json: str,
     a copy of the node's control step, paced the same way) and ``back_to_back`` (the same
     call 2000 times in a row, warm).
     """
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
-    sim = subprocess.Popen(
-        [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
-         "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sim = _start_simulator(domain)
     runs = []
     try:
         with RosHarness(domain_id=domain) as ros:

@@ -103,7 +103,7 @@ def test_angular_velocity_matches_finite_differences() -> None:
 
 def test_serialization_round_trip(model: CartesianDMP) -> None:
     data = json.loads(json.dumps(model.to_dict(), allow_nan=False))
-    assert data["type"] == "CartesianDMP" and data["names"] == list(NAMES)
+    assert data["type"] == "cartesian_dmp" and data["names"] == list(NAMES)
     copy = CartesianDMP.from_dict(data)
     np.testing.assert_array_equal(copy.rollout().positions, model.rollout().positions)
     with pytest.raises(ValueError, match="dmp"):

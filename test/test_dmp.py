@@ -316,7 +316,7 @@ def test_basis_windows_are_exact() -> None:
 
 def test_serialization_round_trip(model: DMP) -> None:
     data = json.loads(json.dumps(model.to_dict(), allow_nan=False))
-    assert data["type"] == "DMP" and data["version"] == 1
+    assert data["type"] == "dmp" and data["version"] == 1
     assert data["names"] == ["a", "b"]
     assert data["hyperparameters"]["n_weights"] == 50
     assert np.array(data["weights"]).shape == (50, 2)

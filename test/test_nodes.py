@@ -116,7 +116,7 @@ def test_learner_fits_a_bundled_bag_and_a_late_subscriber_gets_the_model(ros: Ro
     assert ros.spin_until(lambda: late.messages, 30)
     model = model_from_json(late.messages[0].data)
     assert list(model.names_) == ARM
-    assert model.to_dict()["type"] == "DMP"
+    assert model.to_dict()["type"] == "dmp"
 
 
 def test_fit_service_success_and_failure_paths(ros: RosHarness) -> None:

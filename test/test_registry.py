@@ -285,9 +285,12 @@ def test_new_files_write_the_registry_name_and_old_spellings_still_load(name: st
     data = model_to_dict(model)
     assert data["type"] == name
     (old_spelling,) = registry.get(name).aliases
-    assert model.to_dict()["type"] == old_spelling  # the class's own tag, written before
+    assert model.to_dict()["type"] == name  # one spelling, the class's own dict too
     new = model_from_dict(data)
-    old = model_from_dict({**data, "type": old_spelling})
+    legacy = {**data, "type": old_spelling}
+    if name == "cartesian_dmp":  # its nested DMP was tagged "DMP" before the registry
+        legacy["dmp"] = {**data["dmp"], "type": "DMP"}
+    old = model_from_dict(legacy)
     assert type(new) is type(old) is type(model)
     assert model_to_dict(old) == model_to_dict(new) == data
     assert json.loads(model_to_json(model_from_json(model_to_json(model)))) == data

@@ -39,6 +39,7 @@ from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import DemonstrationError
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.dmp import DMP, DMPHyperparameters
+from lfd_ros.models.dmp import TYPE as DMP_TYPE
 from lfd_ros.models.inputs import DemonstrationsLike, as_demonstration_set, check_vector
 
 if TYPE_CHECKING:
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-TYPE = "CartesianDMP"
+TYPE = "cartesian_dmp"  # its registry name (files before it said "CartesianDMP")
 VERSION = 1
 POSE_NAMES = ("x", "y", "z", "qx", "qy", "qz", "qw")
 TANGENT_NAMES = ("x", "y", "z", "rx", "ry", "rz")
@@ -345,7 +346,10 @@ class CartesianDMP(DMPHyperparameters, MotionModel):
         if not isinstance(names, list) or len(names) != 7:
             raise ValueError("names: must be a list of 7 strings")
         try:
-            inner = DMP.from_dict(data["dmp"])
+            nested = data["dmp"]
+            if isinstance(nested, dict) and nested.get("type") == "DMP":  # a file before the
+                nested = {**nested, "type": DMP_TYPE}                      # registry
+            inner = DMP.from_dict(nested)
         except ValueError as error:
             raise ValueError(f"dmp.{error}") from error
         if inner.n_dims != 6:

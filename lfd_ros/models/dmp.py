@@ -69,7 +69,7 @@ FloatArray = NDArray[np.float64]
 
 FORMULATIONS = ("ijspeert2013", "pastor2009")
 REGRESSIONS = ("ridge", "lwr")
-TYPE = "DMP"
+TYPE = "dmp"  # its name in the model registry (files before it said "DMP")
 VERSION = 1
 #: Relative tolerance on the grid step under which a time grid counts as uniform.
 UNIFORM_GRID_RTOL = 1e-9
