@@ -101,13 +101,22 @@ def plain_loop(rate: float, seconds: float) -> np.ndarray:
     return wakes
 
 
-
 def _start_simulator(domain: int) -> subprocess.Popen[bytes]:
     """A sim_robot process at 1 kHz in ``domain`` (the state the generator takes)."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
     return subprocess.Popen(
         [str(BIN / "sim_robot"), "--ros-args", "--params-file", str(ROOT / "config/sim_robot.yaml"),
          "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _generator(ros: RosHarness, rate: float, model_json: str) -> GeneratorNode:
+    """A generator at ``rate`` Hz in ``ros`` with the benchmark's model accepted."""
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
+    generator.get_logger().set_level(LoggingSeverity.WARN)  # no "motion done" lines
+    generator._accept_model(model_from_json(model_json), "benchmark")
+    return generator
+
 
 def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
                   domain: int) -> list[dict]:
@@ -119,10 +128,7 @@ def run_generator(rate: float, seconds: float, repeats: int, model_json: str,
     runs = []
     try:
         with RosHarness(domain_id=domain) as ros:
-            generator = ros.add(GeneratorNode, parameter_overrides=[
-                Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
-            generator.get_logger().set_level(LoggingSeverity.WARN)  # no "motion done" lines
-            generator._accept_model(model_from_json(model_json), "benchmark")
+            generator = _generator(ros, rate, model_json)
             tick = generator.detach_control_timer()
             loop = DeadlineLoop(ros.executor, generator.period, tick)
             assert loop.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
@@ -173,10 +179,7 @@ def compare_tick(rate: float, seconds: float, repeats: int, model_json: str,
     runs = []
     try:
         with RosHarness(domain_id=domain) as ros:
-            generator = ros.add(GeneratorNode, parameter_overrides=[
-                Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
-            generator.get_logger().set_level(LoggingSeverity.WARN)
-            generator._accept_model(model_from_json(model_json), "benchmark")
+            generator = _generator(ros, rate, model_json)
             node_tick = generator.detach_control_timer()
             whole: list[float] = []
 

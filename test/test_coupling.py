@@ -114,22 +114,22 @@ def test_a_missing_state_gives_exactly_zero() -> None:
 
 
 def test_nan_inputs_raise_naming_the_argument() -> None:
-    with pytest.raises(ValueError, match="slave_position has NaN/inf"):
+    with pytest.raises(ValueError, match="slave_position has a NaN or inf value"):
         coupling().force([math.nan, 0, 0], ZERO, ZERO)
-    with pytest.raises(ValueError, match="contact_force has NaN/inf"):
+    with pytest.raises(ValueError, match="contact_force has a NaN or inf value"):
         coupling().force(ZERO, ZERO, ZERO, [0, math.inf, 0])
     with pytest.raises(ValueError, match=r"master_position must have shape \(3,\)"):
         coupling().force(ZERO, np.zeros(2), ZERO)
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"stiffness": -1.0}, "stiffness = -1.0: must be >= 0"),
+    ({"stiffness": -1.0}, "stiffness = -1.0: must be a finite number >= 0"),
     ({"stiffness": [1.0, -2.0, 1.0]}, r"stiffness\[1\] = -2.0"),
     ({"stiffness": [[1, 2, 0], [2, 1, 0], [0, 0, 1]]}, "stiffness must be positive semi-def"),
     ({"stiffness": [[1, 2, 0], [0, 1, 0], [0, 0, 1]]}, "stiffness must be a symmetric"),
     ({"damping": [1.0, 2.0]}, "damping must be a number, \\(3,\\) or \\(3, 3\\)"),
     ({"contact_force_scale": -0.5}, "contact_force_scale"),
-    ({"max_force": 0.0}, "max_force must be > 0"),
+    ({"max_force": 0.0}, "max_force = 0.0: must be a number > 0"),
     ({"max_force_per_axis": [1.0, 2.0]}, "max_force_per_axis must be a number or 3"),
     ({"timeout": 0.0}, "timeout must be > 0"),
 ])

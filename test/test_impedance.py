@@ -70,7 +70,7 @@ def test_saturation_keeps_the_direction() -> None:
 def test_gain_matrix_forms_and_refusals() -> None:
     np.testing.assert_array_equal(gain_matrix("k", 2.0, 2), 2.0 * np.eye(2))
     np.testing.assert_array_equal(gain_matrix("k", [1.0, 3.0], 2), np.diag([1.0, 3.0]))
-    with pytest.raises(ValueError, match=r"stiffness\[1\] = -3.0: must be >= 0"):
+    with pytest.raises(ValueError, match=r"stiffness\[1\] = -3.0: must be a finite number >= 0"):
         gain_matrix("stiffness", [1.0, -3.0], 2)
     with pytest.raises(ValueError, match="stiffness must be positive semi-definite"):
         gain_matrix("stiffness", [[1.0, 2.0], [2.0, 1.0]], 2)
@@ -97,7 +97,7 @@ def test_assistance_gain_outside_zero_one_is_refused(gain: float) -> None:
 
 def test_nan_inputs_raise_naming_the_argument() -> None:
     settings = ImpedanceSettings()
-    with pytest.raises(ValueError, match="reference_velocity has NaN/inf"):
+    with pytest.raises(ValueError, match="reference_velocity has a NaN or inf value"):
         impedance_force(settings, REFERENCE, [math.nan, 0.0], POSITION, VELOCITY, 1.0, 1.0)
     with pytest.raises(ValueError, match=r"velocity must have shape \(2,\)"):
         impedance_force(settings, REFERENCE, REFERENCE_VELOCITY, POSITION, [0.0], 1.0, 1.0)
@@ -118,9 +118,9 @@ def test_admittance_turns_the_force_into_a_limited_velocity() -> None:
     per_axis = admittance_velocity(
         AdmittanceSettings(damping=10.0, max_velocity_per_axis=[0.01, 1.0]), [1.0, 0.5])
     np.testing.assert_allclose(per_axis.velocity, [0.01, 0.005])
-    with pytest.raises(ValueError, match="damping must be finite numbers > 0"):
+    with pytest.raises(ValueError, match=r"damping\[1\] = 0.0: must be a finite number > 0"):
         AdmittanceSettings(damping=[1.0, 0.0])
-    with pytest.raises(ValueError, match="force has NaN/inf"):
+    with pytest.raises(ValueError, match="force has a NaN or inf value"):
         admittance_velocity(settings, [math.nan, 0.0])
     with pytest.raises(ValueError, match="damping must be a number or 3 numbers"):
         admittance_velocity(settings, [1.0, 2.0, 3.0])

@@ -112,7 +112,7 @@ def test_from_names() -> None:
     ({"scale": (1, 1, 1, 1, 1, 0)}, r"scale\[5\]"),
     ({"offset": (0, 0, math.nan, 0, 0, 0)}, r"offset\[2\] = nan"),
     ({"lower": 1.0, "upper": (2, 2, 0.5, 2, 2, 2)}, r"lower\[2\] = 1.0 > upper\[2\] = 0.5"),
-    ({"sign": (1, 1, 1)}, "sign has 3 entries, master_index has 6"),
+    ({"sign": (1, 1, 1)}, r"sign must be a number or 6 numbers, got shape \(3,\)"),
     ({"master_index": ()}, "one entry per slave joint"),
     ({"n_master_joints": 0}, "n_master_joints"),
 ])
@@ -217,7 +217,7 @@ def test_torque_and_angular_velocity_are_not_coupled_unless_passed() -> None:
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"position_scale": 0.0}, r"position_scale\[0\] = 0.0"),
+    ({"position_scale": 0.0}, "position_scale = 0.0: must be a finite number > 0"),
     ({"position_scale": (1.0, -1.0, 1.0)}, r"position_scale\[1\] = -1.0"),
     ({"rotation": (0, 0, 0, 0)}, r"rotation = .*a zero quaternion"),
     ({"rotation": (0, 0, math.nan, 1)}, r"rotation\[2\] = nan"),

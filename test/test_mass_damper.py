@@ -93,9 +93,9 @@ def test_bad_dt_is_refused_naming_dt(dt: float) -> None:
 
 def test_bad_inputs_are_refused_and_leave_the_state_alone() -> None:
     plant = MassDamper(MassDamperSettings(mass=1.0, damping=1.0), [0.0, 0.0], [0.1, 0.0])
-    with pytest.raises(ValueError, match="effort has NaN/inf"):
+    with pytest.raises(ValueError, match="effort has a NaN or inf value"):
         plant.step([math.nan, 0.0], None, 0.01)
-    with pytest.raises(ValueError, match="external_force has NaN/inf"):
+    with pytest.raises(ValueError, match="external_force has a NaN or inf value"):
         plant.step([0.0, 0.0], [0.0, math.inf], 0.01)
     with pytest.raises(ValueError, match=r"effort must have shape \(2,\)"):
         plant.step([0.0], None, 0.01)
@@ -110,13 +110,13 @@ def test_bad_inputs_are_refused_and_leave_the_state_alone() -> None:
 
 
 @pytest.mark.parametrize(("settings", "start", "message"), [
-    ({"mass": 0.0}, [0.0], "mass must be finite numbers > 0"),
+    ({"mass": 0.0}, [0.0], "mass = 0.0: must be a finite number > 0"),
     ({"mass": [1.0, -1.0]}, [0.0, 0.0], "mass"),
-    ({"damping": -0.1}, [0.0], "damping must be finite numbers >= 0"),
+    ({"damping": -0.1}, [0.0], "damping = -0.1: must be a finite number >= 0"),
     ({"lower": 1.0, "upper": 0.0}, [0.5], r"lower\[0\] = 1.0 > upper\[0\] = 0.0"),
     ({"upper": 0.5}, [1.0], r"position\[0\] = 1.0 is outside the limits"),
     ({"mass": [1.0, 2.0, 3.0]}, [0.0, 0.0], "mass must be a number or 2 numbers"),
-    ({}, [math.nan], "position has NaN/inf"),
+    ({}, [math.nan], "position has a NaN or inf value"),
 ])
 def test_bad_settings_are_refused(settings: dict, start: list, message: str) -> None:
     with pytest.raises(ValueError, match=message):

@@ -143,11 +143,11 @@ def test_nan_inputs_are_refused_and_leave_the_state_alone() -> None:
     pid = PID(PIDGains(kp=1.0, ki=1.0), 2)
     pid.update([1.0, 1.0], [0.0, 0.0], DT)
     integral = pid.integral.copy()
-    with pytest.raises(ValueError, match="reference has NaN/inf"):
+    with pytest.raises(ValueError, match="reference has a NaN or inf value"):
         pid.update([math.nan, 1.0], [0.0, 0.0], DT)
-    with pytest.raises(ValueError, match="measurement has NaN/inf"):
+    with pytest.raises(ValueError, match="measurement has a NaN or inf value"):
         pid.update([1.0, 1.0], [0.0, math.inf], DT)
-    with pytest.raises(ValueError, match="feedforward has NaN/inf"):
+    with pytest.raises(ValueError, match="feedforward has a NaN or inf value"):
         pid.update([1.0, 1.0], [0.0, 0.0], DT, feedforward=[math.nan, 0.0])
     with pytest.raises(ValueError, match=r"reference must have shape \(2,\)"):
         pid.update([1.0], [0.0, 0.0], DT)
@@ -155,12 +155,12 @@ def test_nan_inputs_are_refused_and_leave_the_state_alone() -> None:
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"kp": -1.0}, "kp must be finite numbers >= 0"),
-    ({"ki": [1.0, -2.0]}, "ki must be finite numbers >= 0, got -2.0"),
+    ({"kp": -1.0}, r"kp = -1.0: must be a finite number >= 0"),
+    ({"ki": [1.0, -2.0]}, r"ki\[1\] = -2.0: must be a finite number >= 0"),
     ({"kd": math.nan}, "kd"),
     ({"derivative_time_constant": -0.1}, "derivative_time_constant"),
     ({"output_lower": 1.0, "output_upper": -1.0}, "output_lower .* exceeds output_upper"),
-    ({"output_lower": math.nan}, "output_lower and output_upper must be numbers"),
+    ({"output_lower": math.nan}, r"output_lower = nan: must be a number"),
 ])
 def test_bad_gains_are_refused_naming_the_field(change: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):

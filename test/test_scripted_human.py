@@ -91,11 +91,12 @@ def test_the_therapist_moves_the_master_along_the_reference() -> None:
 
 
 def test_bad_therapist_settings_are_refused() -> None:
-    with pytest.raises(ValueError, match="correction_stiffness must be finite numbers >= 0"):
+    with pytest.raises(ValueError,
+                       match=r"correction_stiffness = -1\.0: must be a finite number >= 0"):
         TherapistSettings(correction_stiffness=-1.0)
     with pytest.raises(ValueError, match=r"correction_stiffness must be a number or of shape"):
         ScriptedTherapist(reach(), TherapistSettings(correction_stiffness=np.ones((5, 2))))
-    with pytest.raises(ValueError, match="slave_position has NaN/inf"):
+    with pytest.raises(ValueError, match="slave_position has a NaN or inf value"):
         ScriptedTherapist(reach(), TherapistSettings()).effort(
             0.0, [0.0, 0.0], [0.0, 0.0], [math.nan, 0.0])
 
@@ -149,9 +150,9 @@ def test_the_child_refuses_time_going_back_and_bad_inputs() -> None:
     child.effort(1.0, [0.0], [0.0], [0.0])
     with pytest.raises(ValueError, match="earlier than the last call"):
         child.effort(0.5, [0.0], [0.0], [0.0])
-    with pytest.raises(ValueError, match="target has NaN/inf"):
+    with pytest.raises(ValueError, match="target has a NaN or inf value"):
         child.effort(2.0, [math.nan], [0.0], [0.0])
-    with pytest.raises(ValueError, match="delay must be a finite number >= 0"):
+    with pytest.raises(ValueError, match="delay must be a non-negative finite number"):
         ChildSettings(delay=-0.1)
     with pytest.raises(ValueError, match="tremor_frequency"):
         ChildSettings(tremor_frequency=0.0)

@@ -33,7 +33,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.control.impedance import finite_vector, gain_matrix, saturate
+from lfd_ros.control.impedance import gain_matrix, saturate
+from lfd_ros.models.inputs import check_limit, check_nonnegative, check_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -70,19 +71,11 @@ class CouplingSettings:
     timeout: float = math.inf
 
     def __post_init__(self) -> None:
-        scale = self.contact_force_scale
-        if not (math.isfinite(scale) and scale >= 0):
-            raise ValueError(f"contact_force_scale must be a finite number >= 0, got {scale!r}")
+        check_nonnegative("contact_force_scale", self.contact_force_scale)
         if not (self.timeout > 0):
             raise ValueError(f"timeout must be > 0 (inf: never stale), got {self.timeout!r}")
-        for name in ("max_force", "max_force_per_axis"):
-            value = getattr(self, name)
-            if value is None:
-                continue
-            array = np.asarray(value, dtype=np.float64)
-            if np.isnan(array).any() or (array <= 0).any():
-                raise ValueError(f"{name} must be > 0 (None for no limit), got "
-                                 f"{array.tolist()}")
+        check_limit("max_force", self.max_force)
+        check_limit("max_force_per_axis", self.max_force_per_axis)
 
 
 class CouplingOutput(NamedTuple):
@@ -123,12 +116,7 @@ class ForceCoupling:
         self.n_dims = n_dims
         self._stiffness = gain_matrix("stiffness", settings.stiffness, n_dims)
         self._damping = gain_matrix("damping", settings.damping, n_dims)
-        if settings.max_force_per_axis is not None:
-            try:
-                np.broadcast_to(np.asarray(settings.max_force_per_axis), (n_dims,))
-            except ValueError as err:
-                raise ValueError(f"max_force_per_axis must be a number or {n_dims} "
-                                 "numbers") from err
+        check_limit("max_force_per_axis", settings.max_force_per_axis, n_dims)
 
     def _zero(self, reason: str) -> CouplingOutput:
         return CouplingOutput(np.zeros(self.n_dims), False, STALE, reason)
@@ -167,12 +155,12 @@ class ForceCoupling:
         for name, value in states.items():
             if value is None:
                 return self._zero(f"no {name.replace('_', ' ')}")
-        x_slave, x_master, v_master = (finite_vector(name, value, self.n_dims)
+        x_slave, x_master, v_master = (check_vector(name, value, self.n_dims, copy=False)
                                        for name, value in states.items()
                                        if value is not None)
         force = self._stiffness @ (x_slave - x_master) - self._damping @ v_master
         if contact_force is not None:
-            reflected = finite_vector("contact_force", contact_force, self.n_dims)
+            reflected = check_vector("contact_force", contact_force, self.n_dims, copy=False)
             force = force + self.settings.contact_force_scale * reflected
         if not np.isfinite(force).all():
             raise ValueError("the coupling force overflowed")

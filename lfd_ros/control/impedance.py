@@ -28,6 +28,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lfd_ros.models.inputs import check_limit, check_per_axis, check_vector
+
 FloatArray = NDArray[np.float64]
 
 __all__ = [
@@ -36,22 +38,11 @@ __all__ = [
     "ImpedanceOutput",
     "ImpedanceSettings",
     "admittance_velocity",
-    "finite_vector",
     "gain_matrix",
     "impedance_force",
     "nearest_positive_semidefinite",
     "saturate",
 ]
-
-
-def finite_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-    """``value`` as a float vector (size,), or ValueError naming ``name``."""
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} has NaN/inf: {array.tolist()}")
-    return array
 
 
 def gain_matrix(name: str, value: float | ArrayLike, n_dims: int) -> FloatArray:
@@ -76,12 +67,7 @@ def gain_matrix(name: str, value: float | ArrayLike, n_dims: int) -> FloatArray:
     if not np.isfinite(array).all():
         raise ValueError(f"{name} has NaN/inf: {array.tolist()}")
     if array.ndim == 0 or array.shape == (n_dims,):
-        diagonal = np.broadcast_to(array, (n_dims,))
-        bad = np.flatnonzero(diagonal < 0)
-        if bad.size:
-            label = name if array.ndim == 0 else f"{name}[{bad[0]}]"
-            raise ValueError(f"{label} = {diagonal[bad[0]]}: must be >= 0")
-        return np.diag(diagonal)
+        return np.diag(check_per_axis(name, array, n_dims))
     if array.shape != (n_dims, n_dims):
         raise ValueError(f"{name} must be a number, ({n_dims},) or ({n_dims}, {n_dims}), "
                          f"got shape {array.shape}")
@@ -107,15 +93,6 @@ def nearest_positive_semidefinite(matrix: ArrayLike) -> FloatArray:
         raise ValueError("matrix has NaN/inf")
     values, vectors = np.linalg.eigh(0.5 * (array + array.T))
     return (vectors * np.maximum(values, 0.0)) @ vectors.T
-
-
-def _positive_limit(name: str, value: float | ArrayLike | None) -> None:
-    if value is None:
-        return
-    array = np.asarray(value, dtype=np.float64)
-    if np.isnan(array).any() or (array <= 0).any():
-        raise ValueError(f"{name} must be > 0 (inf or None for no limit), got "
-                         f"{array.tolist()}")
 
 
 def saturate(vector: FloatArray, max_norm: float | None = None,
@@ -155,8 +132,8 @@ class ImpedanceSettings:
         gain = self.assistance_gain
         if not (isinstance(gain, (int, float, np.floating)) and 0.0 <= gain <= 1.0):
             raise ValueError(f"assistance_gain must be in [0, 1], got {gain!r}")
-        _positive_limit("max_force", self.max_force)
-        _positive_limit("max_force_per_axis", self.max_force_per_axis)
+        check_limit("max_force", self.max_force)
+        check_limit("max_force_per_axis", self.max_force_per_axis)
 
 
 class ImpedanceOutput(NamedTuple):
@@ -192,10 +169,10 @@ def impedance_force(settings: ImpedanceSettings, reference: ArrayLike,
     n_dims = x.size if x.ndim == 1 else -1
     if n_dims < 1:
         raise ValueError(f"position must be a vector, got shape {x.shape}")
-    x = finite_vector("position", x, n_dims)
-    x_ref = finite_vector("reference", reference, n_dims)
-    v_ref = finite_vector("reference_velocity", reference_velocity, n_dims)
-    v = finite_vector("velocity", velocity, n_dims)
+    x = check_vector("position", x, n_dims, copy=False)
+    x_ref = check_vector("reference", reference, n_dims, copy=False)
+    v_ref = check_vector("reference_velocity", reference_velocity, n_dims, copy=False)
+    v = check_vector("velocity", velocity, n_dims, copy=False)
     k = gain_matrix("stiffness", stiffness, n_dims)
     d = gain_matrix("damping", damping, n_dims)
     if settings.assistance_gain == 0.0:
@@ -226,11 +203,9 @@ class AdmittanceSettings:
     max_velocity_per_axis: float | ArrayLike | None = None
 
     def __post_init__(self) -> None:
-        array = np.asarray(self.damping, dtype=np.float64)
-        if not (np.isfinite(array).all() and (array > 0).all()):
-            raise ValueError(f"damping must be finite numbers > 0, got {array.tolist()}")
-        _positive_limit("max_velocity", self.max_velocity)
-        _positive_limit("max_velocity_per_axis", self.max_velocity_per_axis)
+        check_per_axis("damping", self.damping, None, low_open=True)
+        check_limit("max_velocity", self.max_velocity)
+        check_limit("max_velocity_per_axis", self.max_velocity_per_axis)
 
 
 class AdmittanceOutput(NamedTuple):
@@ -245,11 +220,8 @@ def admittance_velocity(settings: AdmittanceSettings, force: ArrayLike) -> Admit
     f = np.asarray(force, dtype=np.float64)
     if f.ndim != 1 or f.size < 1:
         raise ValueError(f"force must be a vector, got shape {f.shape}")
-    f = finite_vector("force", f, f.size)
-    try:
-        damping = np.broadcast_to(np.asarray(settings.damping, dtype=np.float64), f.shape)
-    except ValueError as err:
-        raise ValueError(f"damping must be a number or {f.size} numbers") from err
+    f = check_vector("force", f, f.size, copy=False)
+    damping = check_per_axis("damping", settings.damping, f.size, low_open=True)
     velocity, saturated = saturate(f / damping, settings.max_velocity,
                                    settings.max_velocity_per_axis)
     return AdmittanceOutput(velocity, saturated)

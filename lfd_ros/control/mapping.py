@@ -42,6 +42,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lfd_ros.models.inputs import check_per_axis, check_vector
+
 FloatArray = NDArray[np.float64]
 
 __all__ = ["ORIENTATION_MODES", "JointMapping", "PoseMapping", "PoseTarget", "quaternion_multiply",
@@ -51,25 +53,9 @@ ORIENTATION_MODES = ("pass", "fixed", "ignore")
 
 
 def _finite_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-    """``value`` as a float vector (size,), or ValueError naming ``name``."""
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {array.shape}")
-    bad = np.flatnonzero(~np.isfinite(array))
-    if bad.size:
-        raise ValueError(f"{name}[{bad[0]}] = {array[bad[0]]}: must be finite")
-    return array
-
-
-def _per_joint(name: str, value: float | Sequence[float] | ArrayLike, size: int) -> FloatArray:
-    """A scalar (the same for every slave joint) or one entry per slave joint."""
-    array = np.asarray(value, dtype=np.float64)
-    if array.ndim == 0:
-        return np.full(size, float(array))
-    if array.shape != (size,):
-        raise ValueError(f"{name} has {array.size} entries, master_index has {size} "
-                         "(one per slave joint)")
-    return array.copy()
+    """``value`` as a float vector (size,), or ValueError naming ``name`` (and the index of
+    the first NaN/inf)."""
+    return check_vector(name, check_per_axis(name, value, None, low=None), size, copy=False)
 
 
 def _checked(name: str, result: FloatArray) -> FloatArray:
@@ -168,20 +154,15 @@ class JointMapping:
             if not 0 <= index < n_master:
                 raise ValueError(f"master_index[{i}] = {index}: the master has {n_master} "
                                  "joints")
-        sign = _per_joint("sign", self.sign, n_slave)
-        scale = _per_joint("scale", self.scale, n_slave)
-        offset = _per_joint("offset", self.offset, n_slave)
-        lower = _per_joint("lower", self.lower, n_slave)
-        upper = _per_joint("upper", self.upper, n_slave)
+        sign = check_per_axis("sign", self.sign, n_slave, low=None)
+        scale = check_per_axis("scale", self.scale, n_slave, low_open=True)
+        offset = check_per_axis("offset", self.offset, n_slave, low=None)
+        lower = check_per_axis("lower", self.lower, n_slave, low=None, finite=False)
+        upper = check_per_axis("upper", self.upper, n_slave, low=None, finite=False)
         for i in range(n_slave):
             if sign[i] not in (1.0, -1.0):
                 raise ValueError(f"sign[{i}] = {sign[i]}: must be +1 or -1")
-            if not (math.isfinite(scale[i]) and scale[i] > 0):
-                raise ValueError(f"scale[{i}] = {scale[i]}: must be a finite number > 0")
-            if not math.isfinite(offset[i]):
-                raise ValueError(f"offset[{i}] = {offset[i]}: must be finite")
-            if math.isnan(lower[i]) or math.isnan(upper[i]) or lower[i] == math.inf \
-                    or upper[i] == -math.inf:
+            if lower[i] == math.inf or upper[i] == -math.inf:
                 raise ValueError(f"lower[{i}] = {lower[i]}, upper[{i}] = {upper[i]}: limits "
                                  "must be numbers (-inf/inf for none)")
             if lower[i] > upper[i]:
@@ -335,11 +316,7 @@ class PoseMapping:
     _tool: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        scale = np.broadcast_to(np.asarray(self.position_scale, dtype=np.float64), (3,))
-        for i in range(3):
-            if not (math.isfinite(scale[i]) and scale[i] > 0):
-                raise ValueError(f"position_scale[{i}] = {scale[i]}: must be a finite number "
-                                 "> 0")
+        scale = check_per_axis("position_scale", self.position_scale, 3, low_open=True)
         if self.orientation not in ORIENTATION_MODES:
             raise ValueError(f"orientation = {self.orientation!r}: must be one of "
                              f"{', '.join(ORIENTATION_MODES)}")
@@ -355,7 +332,7 @@ class PoseMapping:
             if lower[i] > upper[i]:
                 raise ValueError(f"workspace_lower[{i}] = {lower[i]} > workspace_upper[{i}] = "
                                  f"{upper[i]}")
-        object.__setattr__(self, "_scale", scale.copy())
+        object.__setattr__(self, "_scale", scale)
         object.__setattr__(self, "_quaternion", quaternion)
         object.__setattr__(self, "_rotation", rotation_matrix(quaternion))
         object.__setattr__(self, "_translation", translation)

@@ -29,6 +29,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lfd_ros.models.inputs import check_per_axis, check_vector
+
 FloatArray = NDArray[np.float64]
 
 __all__ = ["MassDamper", "MassDamperSettings", "MassDamperState"]
@@ -54,16 +56,10 @@ class MassDamperSettings:
     upper: float | ArrayLike = math.inf
 
     def __post_init__(self) -> None:
-        mass = np.asarray(self.mass, dtype=np.float64)
-        if not (np.isfinite(mass).all() and (mass > 0).all()):
-            raise ValueError(f"mass must be finite numbers > 0, got {mass.tolist()}")
-        damping = np.asarray(self.damping, dtype=np.float64)
-        if not (np.isfinite(damping).all() and (damping >= 0).all()):
-            raise ValueError(f"damping must be finite numbers >= 0, got {damping.tolist()}")
-        lower = np.asarray(self.lower, dtype=np.float64)
-        upper = np.asarray(self.upper, dtype=np.float64)
-        if np.isnan(lower).any() or np.isnan(upper).any():
-            raise ValueError("lower and upper must be numbers (±inf: none)")
+        check_per_axis("mass", self.mass, None, low_open=True)
+        check_per_axis("damping", self.damping, None)
+        check_per_axis("lower", self.lower, None, low=None, finite=False)
+        check_per_axis("upper", self.upper, None, low=None, finite=False)
 
 
 class MassDamperState(NamedTuple):
@@ -71,26 +67,6 @@ class MassDamperState(NamedTuple):
 
     position: FloatArray
     velocity: FloatArray
-
-
-def _per_axis(name: str, value: float | ArrayLike, n_dims: int) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64)
-    try:
-        return np.broadcast_to(array, (n_dims,)).copy()
-    except ValueError as err:
-        raise ValueError(f"{name} must be a number or {n_dims} numbers, got shape "
-                         f"{array.shape}") from err
-
-
-def _input(name: str, value: ArrayLike | None, n_dims: int) -> FloatArray:
-    if value is None:
-        return np.zeros(n_dims)
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != (n_dims,):
-        raise ValueError(f"{name} must have shape ({n_dims},), got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} has NaN/inf: {array.tolist()}")
-    return array
 
 
 class MassDamper:
@@ -113,21 +89,22 @@ class MassDamper:
         n_dims = start.size
         self.n_dims = n_dims
         self.settings = settings
-        self._mass = _per_axis("mass", settings.mass, n_dims)
-        self._damping = _per_axis("damping", settings.damping, n_dims)
-        self._lower = _per_axis("lower", settings.lower, n_dims)
-        self._upper = _per_axis("upper", settings.upper, n_dims)
+        self._mass = check_per_axis("mass", settings.mass, n_dims, low_open=True)
+        self._damping = check_per_axis("damping", settings.damping, n_dims)
+        self._lower = check_per_axis("lower", settings.lower, n_dims, low=None, finite=False)
+        self._upper = check_per_axis("upper", settings.upper, n_dims, low=None, finite=False)
         bad = np.flatnonzero(self._lower > self._upper)
         if bad.size:
             raise ValueError(f"lower[{bad[0]}] = {self._lower[bad[0]]} > upper[{bad[0]}] = "
                              f"{self._upper[bad[0]]}")
-        self._position = _input("position", start, n_dims).copy()
+        self._position = check_vector("position", start, n_dims)
         outside = np.flatnonzero((self._position < self._lower)
                                  | (self._position > self._upper))
         if outside.size:
             raise ValueError(f"position[{outside[0]}] = {self._position[outside[0]]} is "
                              "outside the limits")
-        self._velocity = _input("velocity", velocity, n_dims).copy()
+        self._velocity = (np.zeros(n_dims) if velocity is None
+                          else check_vector("velocity", velocity, n_dims))
         #: Simulated time, s (the sum of the steps).
         self.time = 0.0
 
@@ -159,8 +136,11 @@ class MassDamper:
         """
         if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-        effort_total = _input("effort", effort, self.n_dims)
-        force_total = _input("external_force", external_force, self.n_dims)
+        n_dims = self.n_dims
+        effort_total = (np.zeros(n_dims) if effort is None
+                        else check_vector("effort", effort, n_dims, copy=False))
+        force_total = (np.zeros(n_dims) if external_force is None
+                       else check_vector("external_force", external_force, n_dims, copy=False))
         with np.errstate(over="ignore", invalid="ignore"):  # checked below
             acceleration = (effort_total + force_total) / self._mass
             rate = self._damping / self._mass  # λ, 1/s

@@ -33,22 +33,11 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lfd_ros.models.inputs import check_nonnegative, check_per_axis, check_vector
+
 FloatArray = NDArray[np.float64]
 
 __all__ = ["PID", "PIDGains", "PIDTerms"]
-
-
-def _gain_vector(name: str, value: float | ArrayLike, n_dims: int) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64)
-    try:
-        array = np.broadcast_to(array, (n_dims,)).copy()
-    except ValueError as err:
-        raise ValueError(f"{name} must be a number or {n_dims} numbers, got shape "
-                         f"{array.shape}") from err
-    bad = np.flatnonzero(~(np.isfinite(array) & (array >= 0)))
-    if bad.size:
-        raise ValueError(f"{name}[{bad[0]}] = {array[bad[0]]}: must be a finite number >= 0")
-    return array
 
 
 @dataclass(frozen=True)
@@ -81,19 +70,10 @@ class PIDGains:
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd"):
-            array = np.asarray(getattr(self, name), dtype=np.float64)
-            bad = np.flatnonzero(~(np.isfinite(array) & (array >= 0)).ravel())
-            if bad.size:
-                raise ValueError(f"{name} must be finite numbers >= 0, got "
-                                 f"{array.ravel()[bad[0]]}")
-        tau = self.derivative_time_constant
-        if not (math.isfinite(tau) and tau >= 0):
-            raise ValueError(f"derivative_time_constant must be a finite number >= 0, got "
-                             f"{tau!r}")
-        lower = np.asarray(self.output_lower, dtype=np.float64)
-        upper = np.asarray(self.output_upper, dtype=np.float64)
-        if np.isnan(lower).any() or np.isnan(upper).any():
-            raise ValueError("output_lower and output_upper must be numbers (±inf: none)")
+            check_per_axis(name, getattr(self, name), None)
+        check_nonnegative("derivative_time_constant", self.derivative_time_constant)
+        lower = check_per_axis("output_lower", self.output_lower, None, low=None, finite=False)
+        upper = check_per_axis("output_upper", self.output_upper, None, low=None, finite=False)
         try:
             crossed = bool((lower > upper).any())
         except ValueError as err:
@@ -128,11 +108,13 @@ class PID:
             raise ValueError(f"n_dims must be >= 1, got {n_dims}")
         self.n_dims = n_dims
         self.gains = gains
-        self._kp = _gain_vector("kp", gains.kp, n_dims)
-        self._ki = _gain_vector("ki", gains.ki, n_dims)
-        self._kd = _gain_vector("kd", gains.kd, n_dims)
-        self._lower = self._limit("output_lower", gains.output_lower)
-        self._upper = self._limit("output_upper", gains.output_upper)
+        self._kp = check_per_axis("kp", gains.kp, n_dims)
+        self._ki = check_per_axis("ki", gains.ki, n_dims)
+        self._kd = check_per_axis("kd", gains.kd, n_dims)
+        self._lower = check_per_axis("output_lower", gains.output_lower, n_dims, low=None,
+                                     finite=False)
+        self._upper = check_per_axis("output_upper", gains.output_upper, n_dims, low=None,
+                                     finite=False)
         #: The integrator state I (D,), output units.
         self.integral = np.zeros(n_dims)
         self._previous: FloatArray | None = None
@@ -143,30 +125,14 @@ class PID:
         #: The terms of the last update.
         self.terms = PIDTerms(zero, zero, zero, zero)
 
-    def _limit(self, name: str, value: float | ArrayLike) -> FloatArray:
-        array = np.asarray(value, dtype=np.float64)
-        try:
-            return np.broadcast_to(array, (self.n_dims,)).copy()
-        except ValueError as err:
-            raise ValueError(f"{name} must be a number or {self.n_dims} numbers, got shape "
-                             f"{array.shape}") from err
-
     def reset(self, integral: ArrayLike | None = None) -> None:
         """Forget the past: the integrator (to ``integral`` (D,), default zero), the previous
         measurement and the filtered derivative."""
         self.integral = (np.zeros(self.n_dims) if integral is None
-                         else self._vector("integral", integral).copy())
+                         else check_vector("integral", integral, self.n_dims))
         self._previous = None
         self._derivative = np.zeros(self.n_dims)
         self.saturated = np.zeros(self.n_dims, dtype=bool)
-
-    def _vector(self, name: str, value: ArrayLike) -> FloatArray:
-        array = np.asarray(value, dtype=np.float64)
-        if array.shape != (self.n_dims,):
-            raise ValueError(f"{name} must have shape ({self.n_dims},), got {array.shape}")
-        if not np.isfinite(array).all():
-            raise ValueError(f"{name} has NaN/inf: {array.tolist()}")
-        return array
 
     def update(self, reference: ArrayLike, measurement: ArrayLike, dt: float,
                feedforward: ArrayLike | None = None) -> FloatArray:
@@ -182,10 +148,10 @@ class PID:
         """
         if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
-        r = self._vector("reference", reference)
-        y = self._vector("measurement", measurement)
+        r = check_vector("reference", reference, self.n_dims, copy=False)
+        y = check_vector("measurement", measurement, self.n_dims, copy=False)
         u_ff = (np.zeros(self.n_dims) if feedforward is None
-                else self._vector("feedforward", feedforward))
+                else check_vector("feedforward", feedforward, self.n_dims))
         tau = self.gains.derivative_time_constant
         if self._previous is None:
             derivative = np.zeros(self.n_dims)

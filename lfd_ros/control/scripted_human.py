@@ -37,7 +37,14 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.control.impedance import finite_vector, saturate
+from lfd_ros.control.impedance import saturate
+from lfd_ros.models.inputs import (
+    check_limit,
+    check_nonnegative,
+    check_per_axis,
+    check_positive,
+    check_vector,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -49,18 +56,6 @@ __all__ = [
     "TherapistEffort",
     "TherapistSettings",
 ]
-
-
-def _non_negative(name: str, value: float | ArrayLike, shape: tuple[int, ...]) -> FloatArray:
-    array = np.asarray(value, dtype=np.float64)
-    try:
-        array = np.broadcast_to(array, shape).copy()
-    except ValueError as err:
-        raise ValueError(f"{name} must be a number or of shape {shape}, got "
-                         f"{array.shape}") from err
-    if not (np.isfinite(array).all() and (array >= 0).all()):
-        raise ValueError(f"{name} must be finite numbers >= 0, got {array.tolist()}")
-    return array
 
 
 def _time(name: str, value: float) -> float:
@@ -147,11 +142,8 @@ class TherapistSettings:
     def __post_init__(self) -> None:
         for name in ("tracking_stiffness", "tracking_damping", "correction_stiffness",
                      "correction_damping"):
-            array = np.asarray(getattr(self, name), dtype=np.float64)
-            if not (np.isfinite(array).all() and (array >= 0).all()):
-                raise ValueError(f"{name} must be finite numbers >= 0")
-        if self.max_effort is not None and not self.max_effort > 0:
-            raise ValueError(f"max_effort must be > 0 (None: none), got {self.max_effort!r}")
+            check_per_axis(name, getattr(self, name), None)
+        check_limit("max_effort", self.max_effort)
 
 
 class TherapistEffort(NamedTuple):
@@ -177,11 +169,11 @@ class ScriptedTherapist:
         n_dims, n_samples = reference.n_dims, reference.times.size
         self.reference = reference
         self.settings = settings
-        self._kt = _non_negative("tracking_stiffness", settings.tracking_stiffness, (n_dims,))
-        self._dt = _non_negative("tracking_damping", settings.tracking_damping, (n_dims,))
-        self._kc = _non_negative("correction_stiffness", settings.correction_stiffness,
-                                 (n_samples, n_dims))
-        self._dc = _non_negative("correction_damping", settings.correction_damping, (n_dims,))
+        self._kt = check_per_axis("tracking_stiffness", settings.tracking_stiffness, n_dims)
+        self._dt = check_per_axis("tracking_damping", settings.tracking_damping, n_dims)
+        self._kc = check_per_axis("correction_stiffness", settings.correction_stiffness,
+                                  (n_samples, n_dims))
+        self._dc = check_per_axis("correction_damping", settings.correction_damping, n_dims)
 
     def stiffness_at(self, time: float) -> FloatArray:
         """``K_c(t)`` (D,), N/m."""
@@ -193,14 +185,14 @@ class ScriptedTherapist:
         """The push on the master at ``time`` (s) for the two arms' states (D,) each (the
         slave's in the master's space; ``slave_velocity`` None: no damping on it)."""
         n_dims = self.reference.n_dims
-        x_m = finite_vector("master_position", master_position, n_dims)
-        v_m = finite_vector("master_velocity", master_velocity, n_dims)
-        x_s = finite_vector("slave_position", slave_position, n_dims)
+        x_m = check_vector("master_position", master_position, n_dims)
+        v_m = check_vector("master_velocity", master_velocity, n_dims)
+        x_s = check_vector("slave_position", slave_position, n_dims)
         x_ref, v_ref = self.reference.at(time)
         stiffness = self.stiffness_at(time)
         correction = stiffness * (x_ref - x_s)
         if slave_velocity is not None:
-            v_s = finite_vector("slave_velocity", slave_velocity, n_dims)
+            v_s = check_vector("slave_velocity", slave_velocity, n_dims)
             correction = correction + self._dc * (v_ref - v_s)
         effort = self._kt * (x_ref - x_m) + self._dt * (v_ref - v_m) + correction
         if not np.isfinite(effort).all():
@@ -244,18 +236,11 @@ class ChildSettings:
 
     def __post_init__(self) -> None:
         for name in ("gain", "damping", "tremor_amplitude"):
-            array = np.asarray(getattr(self, name), dtype=np.float64)
-            if not (np.isfinite(array).all() and (array >= 0).all()):
-                raise ValueError(f"{name} must be finite numbers >= 0")
-        for name in ("delay", "noise_std"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not (math.isfinite(self.tremor_frequency) and self.tremor_frequency > 0):
-            raise ValueError(f"tremor_frequency must be a finite number > 0, got "
-                             f"{self.tremor_frequency!r}")
-        if self.max_effort is not None and not self.max_effort > 0:
-            raise ValueError(f"max_effort must be > 0 (None: none), got {self.max_effort!r}")
+            check_per_axis(name, getattr(self, name), None)
+        check_nonnegative("delay", self.delay)
+        check_nonnegative("noise_std", self.noise_std)
+        check_positive("tremor_frequency", self.tremor_frequency)
+        check_limit("max_effort", self.max_effort)
 
 
 class _Perception(NamedTuple):
@@ -279,10 +264,9 @@ class ScriptedChild:
             raise ValueError(f"n_dims must be >= 1, got {n_dims}")
         self.settings = settings
         self.n_dims = n_dims
-        self._gain = _non_negative("gain", settings.gain, (n_dims,))
-        self._damping = _non_negative("damping", settings.damping, (n_dims,))
-        self._amplitude = _non_negative("tremor_amplitude", settings.tremor_amplitude,
-                                        (n_dims,))
+        self._gain = check_per_axis("gain", settings.gain, n_dims)
+        self._damping = check_per_axis("damping", settings.damping, n_dims)
+        self._amplitude = check_per_axis("tremor_amplitude", settings.tremor_amplitude, n_dims)
         self.reset()
 
     def reset(self) -> None:
@@ -308,9 +292,9 @@ class ScriptedChild:
         """
         time = _time("time", time)
         n_dims = self.n_dims
-        error = (finite_vector("target", target, n_dims)
-                 - finite_vector("position", position, n_dims))
-        own_velocity = finite_vector("velocity", velocity, n_dims)
+        error = (check_vector("target", target, n_dims)
+                 - check_vector("position", position, n_dims))
+        own_velocity = check_vector("velocity", velocity, n_dims)
         buffer = self._buffer
         if buffer and time < buffer[-1].time:
             raise ValueError(f"time {time} is earlier than the last call's {buffer[-1].time}")

@@ -15,7 +15,9 @@ Velocities and accelerations come from the one policy every model uses,
 :func:`lfd_ros.data.model_inputs.model_inputs`. The scalar and vector checks here
 (:func:`check_positive`, :func:`check_in_range`, :func:`check_nonnegative`,
 :func:`check_vector`) are shared by every model, the dynamical systems' control-loop path
-included (``check_vector(..., copy=False)``).
+included (``check_vector(..., copy=False)``); so are the per-axis checks of the control
+laws (:func:`check_per_axis`: a scalar or one value per axis, each in range;
+:func:`check_limit`: an optional positive limit).
 """
 
 from __future__ import annotations
@@ -133,3 +135,104 @@ def check_vector(name: str, value: ArrayLike, size: int, *, copy: bool = True) -
     if not math.isfinite(float(array.dot(array))) and not np.isfinite(array).all():
         raise ValueError(f"{name} has a NaN or inf value: {array.tolist()}")
     return array
+
+
+def _first_bad(name: str, array: FloatArray, good: NDArray[np.bool_], requirement: str,
+               scalar: bool) -> None:
+    """ValueError naming ``name`` (and the first bad index unless ``scalar``) where ``good``
+    is False; nothing when every entry is good."""
+    if good.all():
+        return
+    index = tuple(int(i) for i in np.argwhere(~good)[0])
+    label = name if scalar else f"{name}[{', '.join(map(str, index))}]"
+    raise ValueError(f"{label} = {array[index]}: must be {requirement}")
+
+
+def check_per_axis(name: str, value: float | ArrayLike, size: int | tuple[int, ...] | None,
+                   *, low: float | None = 0.0, low_open: bool = False,
+                   finite: bool = True) -> FloatArray:
+    """A scalar (the same for every axis) or one value per axis, checked entry by entry.
+
+    Parameters
+    ----------
+    name : str
+        The field, for the error message.
+    value : float or array_like
+        A number, or an array that broadcasts to ``size``.
+    size : int, tuple of int or None
+        D (the result is (D,)) or a full shape to broadcast to; None: keep the shape of
+        ``value`` (a settings check before the size is known).
+    low : float or None
+        Each entry must be ≥ ``low`` (> ``low`` with ``low_open``); None: no bound.
+    low_open : bool
+        Whether ``low`` itself is refused.
+    finite : bool
+        Whether ±inf is refused (NaN always is).
+
+    Returns
+    -------
+    ndarray
+        A new float array of shape ``size`` (or the shape of ``value``).
+
+    Raises
+    ------
+    ValueError
+        Not numeric, a shape that does not broadcast, or an entry out of range, naming
+        ``name`` and, for an array, the first bad index (``kp[1] = -2.0: must be a finite
+        number >= 0``).
+    """
+    shape = (size,) if isinstance(size, int) else size
+    what = ("numbers" if shape is None else f"{shape[0]} numbers" if len(shape) == 1
+            else f"of shape {shape}")
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a number or {what}, got {value!r}") from err
+    scalar = array.ndim == 0
+    if shape is None:
+        array = array.copy()
+    else:
+        try:
+            array = np.broadcast_to(array, shape).copy()
+        except ValueError as err:
+            raise ValueError(f"{name} must be a number or {what}, got shape "
+                             f"{array.shape}") from err
+    good = np.isfinite(array) if finite else ~np.isnan(array)
+    requirement = "a finite number" if finite else "a number"
+    if low is not None:
+        good &= (array > low) if low_open else (array >= low)
+        requirement += f" {'>' if low_open else '>='} {low:g}"
+    if not finite:
+        requirement += " (inf: no limit)" if low is not None else " (±inf: no limit)"
+    _first_bad(name, array, good, requirement, scalar)
+    return array
+
+
+def check_limit(name: str, value: float | ArrayLike | None,
+                size: int | None = None) -> FloatArray | None:
+    """An optional positive limit: None (no limit), or a number or one per axis, each > 0
+    (``inf``: no limit on that axis).
+
+    Parameters
+    ----------
+    name : str
+        The field, for the error message.
+    value : float, array_like or None
+        The limit.
+    size : int, optional
+        D, to broadcast to (D,); None: keep the shape of ``value``.
+
+    Returns
+    -------
+    ndarray or None
+        The limit as a new float array, or None for no limit.
+
+    Raises
+    ------
+    ValueError
+        Not numeric, a shape that does not broadcast to ``size``, or an entry NaN or ≤ 0,
+        naming ``name`` (and the index for an array).
+    """
+    if value is None:
+        return None
+    return check_per_axis(name, value, size, low=0.0, low_open=True, finite=False)

@@ -85,10 +85,10 @@ class PoseWire(NamedTuple):
 
 
 def _format(data: bytes) -> _Format:
-    try:
-        return _FORMATS[data[:2]]
-    except KeyError:
-        raise WireFormatError(f"encapsulation {data[:2].hex()} is not plain CDR") from None
+    wire = _FORMATS.get(data[:2])
+    if wire is None:
+        raise WireFormatError(f"encapsulation {data[:2].hex()} is not plain CDR")
+    return wire
 
 
 def _header(data: bytes, wire: _Format) -> tuple[float, int]:
