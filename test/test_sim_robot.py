@@ -1,6 +1,7 @@
 """sim_robot behaves like hardware where safety tests need it: it stops by itself when
 commands stop (command_timeout), moves by the time that really elapsed (a starved process
 shows up as late state), publishes its state late (state_latency), and refuses bad values.
+With effort commands it is a mass-damper that an external force pushes too (section g).
 
 Timing is only asserted within generous bounds (CI shares 2 cores); distances that follow
 from the piecewise integration exactly are asserted to 1 %.
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -323,3 +324,196 @@ def test_f_reset_goes_back_to_the_start_and_drops_pending_commands_and_states(
     after = [m for m, t in zip(states.messages, states.times) if t > reset_at + 0.05]
     assert len(after) > 10
     assert all(m.position[0] == 0.5 and m.velocity[0] == 0.0 for m in after)
+
+
+# (g) effort interface: a mass-damper per joint (axis) ------------------------------------
+
+EFFORT_TOPIC = "/forward_effort_controller/commands"
+FORCE_TOPIC = "/sim_robot/external_force"
+
+
+def effort_sim(ros: RosHarness, *parameters: Parameter) -> SimRobotNode:
+    """A one-joint effort sim robot: mass 1, damping 2 (time constant 0.5 s), commands held
+    (no timeout) unless overridden."""
+    return joint_sim(ros, P("command_interface", value="effort"),
+                     P("command_topic", value=EFFORT_TOPIC), P("mass", value=[1.0]),
+                     P("damping", value=[2.0]), P("command_timeout", value=0.0), *parameters)
+
+
+def efforts(*values: float) -> Float64MultiArray:
+    return Float64MultiArray(data=list(values))
+
+
+@pytest.mark.parametrize("effort", [1.0, -1.0])
+def test_g_a_constant_effort_accelerates_towards_the_terminal_velocity(
+    ros: RosHarness, effort: float
+) -> None:
+    sim = effort_sim(ros)
+    states = Arrivals(ros, JointState, "/joint_states")
+    assert ros.spin_until(lambda: states.messages, 30)
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(effort))
+    terminal, rate = effort / 2.0, 2.0 / 1.0  # u / b, b / m
+    assert ros.spin_until(lambda: sim.velocity[0] * np.sign(effort) > 0.99 * abs(terminal), 30)
+    assert sim.state[0] * np.sign(effort) > 0.0  # moved in the commanded direction
+    assert ros.spin_until(lambda: abs(states.messages[-1].velocity[0]) > 0.9 * abs(terminal),
+                          30)
+    velocities = np.array([m.velocity[0] for m in states.messages])
+    positions = np.array([m.position[0] for m in states.messages])
+    assert np.all(np.abs(velocities) <= abs(terminal) * (1 + 1e-9))  # never beyond u / b
+    assert np.all(np.diff(np.abs(velocities)) >= -1e-12)  # accelerating all the way
+    assert np.all(np.diff(positions) * np.sign(effort) >= 0.0)
+    # The exact solution from rest, v = v∞ (1 − e^{−λt}), x = v∞ t − v / λ, at each state:
+    # it holds whatever the steps were (no time in it but the one v implies).
+    on_the_way = (np.abs(velocities) > 0.05 * abs(terminal)) & (
+        np.abs(velocities) < 0.95 * abs(terminal))
+    assert on_the_way.any()
+    elapsed = -np.log1p(-velocities[on_the_way] / terminal) / rate
+    np.testing.assert_allclose(positions[on_the_way],
+                               terminal * elapsed - velocities[on_the_way] / rate, rtol=1e-6)
+    assert all(m.effort[0] == effort for m in states.messages[-5:])  # the applied effort
+
+
+def test_g_an_external_force_alone_moves_it_and_times_out(ros: RosHarness) -> None:
+    sim = effort_sim(ros, P("command_timeout", value=0.3))
+    assert sim.get_parameter("external_force_topic").value == "~/external_force"
+    commander(ros, Float64MultiArray, FORCE_TOPIC).publish(efforts(0.5))
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.0, 30)
+    assert sim.state[0] > 0.0 and sim.command is None
+    np.testing.assert_array_equal(sim.effort, [0.0])  # no actuator effort: the hand pushes
+    assert ros.spin_until(lambda: sim.external_force_stale, 30)  # stale: counts as zero
+    assert ros.spin_until(lambda: abs(sim.velocity[0]) < 1e-6, 30)
+    rest = sim.state[0]
+    ros.spin_for(0.3)
+    assert sim.state[0] == pytest.approx(rest, abs=1e-6)
+
+
+def test_g_an_external_force_adds_to_the_effort(ros: RosHarness) -> None:
+    sim = effort_sim(ros)
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(1.0))
+    commander(ros, Float64MultiArray, FORCE_TOPIC).publish(efforts(-3.0))  # pushes back
+    assert ros.spin_until(lambda: sim.external_forces_received == 1 and sim.velocity[0]
+                          < 0.99 * (1.0 - 3.0) / 2.0, 30)  # towards (u + f) / b = -1
+    assert sim.state[0] < 0.0
+
+
+def test_g_when_the_effort_stops_it_comes_to_rest_after_the_timeout(
+    ros: RosHarness,
+) -> None:
+    sim = effort_sim(ros, P("command_timeout", value=0.4), P("mass", value=[0.2]))
+    states = Arrivals(ros, JointState, "/joint_states")
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(1.0))
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.0, 30)
+    assert ros.spin_until(lambda: sim.command_timed_out, 30)
+    np.testing.assert_array_equal(sim.effort, [0.0])
+    assert sim.velocity[0] > 0.0  # the damper, not the timeout, stops it
+    assert ros.spin_until(lambda: abs(sim.velocity[0]) < 1e-6, 30)
+    rest = sim.state[0]
+    assert rest > 0.0
+    ros.spin_for(0.3)
+    assert sim.state[0] == pytest.approx(rest, abs=1e-6)
+    assert ros.spin_until(lambda: abs(states.messages[-1].velocity[0]) < 1e-6, 30)
+    assert states.messages[-1].effort[0] == 0.0
+
+
+def test_g_position_and_velocity_limits_hold(ros: RosHarness) -> None:
+    sim = effort_sim(ros, P("position_lower", value=[-0.1]), P("position_upper", value=[0.1]),
+                     P("velocity_limits", value=[0.3]), P("damping", value=[0.5]))
+    states = Arrivals(ros, JointState, "/joint_states")
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(5.0))  # u / b = 10
+    assert ros.spin_until(lambda: sim.state[0] == 0.1, 30)  # at the end stop
+    ros.spin_for(0.3)
+    assert sim.state[0] == 0.1 and sim.velocity[0] == 0.0  # held there, still pushing
+    velocities = np.array([m.velocity[0] for m in states.messages])
+    positions = np.array([m.position[0] for m in states.messages])
+    assert velocities.max() <= 0.3 and positions.max() <= 0.1
+    assert states.messages[-1].velocity[0] == 0.0
+
+
+def test_g_nan_and_malformed_efforts_and_forces_are_ignored(ros: RosHarness) -> None:
+    sim = effort_sim(ros)
+    states = Arrivals(ros, JointState, "/joint_states")
+    commands = commander(ros, Float64MultiArray, EFFORT_TOPIC)
+    forces = commander(ros, Float64MultiArray, FORCE_TOPIC)
+    for bad in (efforts(float("nan")), efforts(float("inf")), efforts(1.0, 1.0), efforts()):
+        commands.publish(bad)
+        forces.publish(bad)
+    assert ros.spin_until(lambda: len(states.messages) > 20, 30)
+    assert sim.commands_received == 0 and sim.external_forces_received == 0
+    np.testing.assert_array_equal(sim.state, [0.0])
+    commands.publish(efforts(1.0))
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.0, 30)
+    commands.publish(efforts(float("nan")))  # does not replace the command in effect
+    ros.spin_for(0.2)
+    assert sim.commands_received == 1 and sim.effort[0] == 1.0
+    assert all(np.isfinite(m.position).all() and np.isfinite(m.velocity).all()
+               and np.isfinite(m.effort).all() for m in states.messages)
+
+
+def test_g_reset_stops_the_dynamic_state_too(ros: RosHarness) -> None:
+    from std_srvs.srv import Trigger
+
+    sim = effort_sim(ros, P("initial_positions", value=[0.5]))
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(1.0))
+    commander(ros, Float64MultiArray, FORCE_TOPIC).publish(efforts(1.0))
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.5, 30)
+    response = ros.call(ros.node("resetter"), Trigger, "/sim_robot/reset")
+    assert response is not None and response.success
+    ros.spin_for(0.3)
+    assert sim.plant is not None
+    np.testing.assert_array_equal(sim.state, [0.5])
+    np.testing.assert_array_equal(sim.plant.velocity, [0.0])
+    np.testing.assert_array_equal(sim.velocity, [0.0])
+    assert sim.command is None and sim.external_force is None
+
+
+def test_g_pose_mode_takes_a_cartesian_force_and_holds_the_orientation(
+    ros: RosHarness,
+) -> None:
+    turned = [0.0, 0.0, 0.0, 0.0, 0.0, float(np.sin(0.2)), float(np.cos(0.2))]  # about z
+    sim = pose_sim(ros, P("command_interface", value="effort"),
+                   P("command_topic", value="/cartesian_force"), P("damping", value=[2.0]),
+                   P("command_timeout", value=0.0), P("initial_positions", value=turned))
+    command, push = WrenchStamped(), WrenchStamped()
+    command.wrench.force.x, command.wrench.torque.z = 1.0, 5.0  # the torque is ignored
+    push.wrench.force.z = -1.0
+    commander(ros, WrenchStamped, "/cartesian_force").publish(command)
+    commander(ros, WrenchStamped, FORCE_TOPIC).publish(push)
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.99 * 0.5 and sim.velocity[2] < -0.99
+                          * 0.5, 30)
+    assert sim.state[0] > 0.0 and sim.state[1] == 0.0 and sim.state[2] < 0.0
+    np.testing.assert_array_equal(sim.state[3:], turned[3:])
+    np.testing.assert_array_equal(sim.velocity[3:], np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    ("overrides", "reason"),
+    [({"mass": [0.0]}, "mass must be finite and > 0.0"),
+     ({"mass": [-1.0]}, "mass must be finite and > 0.0"),
+     ({"mass": [float("nan")]}, "mass must be finite and > 0.0"),
+     ({"damping": [-0.5]}, "damping must be finite and >= 0.0"),
+     ({"damping": [1.0, 2.0]}, "damping needs one value or one per joint (1), got 2")],
+)
+def test_g_bad_mass_or_damping_is_refused_with_a_reason(
+    ros: RosHarness, overrides: dict[str, list[float]], reason: str
+) -> None:
+    sim = effort_sim(ros)
+    (name, value), = overrides.items()
+    previous = list(sim.get_parameter(name).value)
+    result = sim.set_parameters([P(name, value=value)])[0]
+    assert not result.successful and reason in result.reason
+    assert list(sim.get_parameter(name).value) == previous
+    with pytest.raises(ValueError, match=re.escape(reason)):
+        effort_sim(ros, P(name, value=value))
+
+
+def test_g_mass_and_damping_change_at_run_time(ros: RosHarness) -> None:
+    sim = effort_sim(ros)
+    commander(ros, Float64MultiArray, EFFORT_TOPIC).publish(efforts(1.0))
+    assert ros.spin_until(lambda: sim.velocity[0] > 0.99 * 0.5, 30)
+    assert sim.set_parameters([P("damping", value=[4.0])])[0].successful
+    assert ros.spin_until(lambda: sim.velocity[0] < 1.01 * 0.25, 30)  # the new u / b
+
+
+def test_g_an_effort_start_outside_the_limits_is_refused(ros: RosHarness) -> None:
+    with pytest.raises(ValueError, match=re.escape("initial_positions[0] = 0.5 is outside")):
+        effort_sim(ros, P("initial_positions", value=[0.5]), P("position_upper", value=[0.2]))
