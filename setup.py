@@ -55,6 +55,7 @@ setup(
             "learner = lfd_ros.nodes.learner:main",
             "generator = lfd_ros.nodes.generator:main",
             "sim_robot = lfd_ros.nodes.sim_robot:main",
+            "teleop_mapping = lfd_ros.nodes.teleop_mapping:main",
         ],
     },
 )

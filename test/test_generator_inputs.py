@@ -5,6 +5,7 @@ zero while it lasts, say why, and keep its last good state. Waits are on conditi
 from __future__ import annotations
 
 import json
+import signal
 from collections.abc import Callable
 from typing import Any
 
@@ -159,8 +160,8 @@ def test_a_model_that_raises_mid_motion_gives_zero_and_the_node_lives_on(
 
 
 def test_the_tick_guard_lets_a_stop_request_through(ros: RosHarness) -> None:
-    # SIGINT/SIGTERM raise a BaseException in the main thread (lfd_ros.nodes.runner); a
-    # guard that swallowed it would keep the node running after Ctrl-C.
+    # Ctrl-C in a user's own process raises KeyboardInterrupt in the main thread; a guard
+    # that swallowed it would keep the node running after Ctrl-C.
     generator, _robot, _ = moving_generator(ros)
 
     def interrupted() -> None:
@@ -169,7 +170,16 @@ def test_the_tick_guard_lets_a_stop_request_through(ros: RosHarness) -> None:
     generator._control_tick = interrupted  # type: ignore[method-assign]
     with pytest.raises(KeyboardInterrupt):
         generator._tick()
-    # The runner's own stop request is of that kind too, not an Exception the guard takes.
-    from lfd_ros.nodes.runner import _StopRequestedError
+    # The runner's own stop request raises nothing into the loop: a flag the loop reads.
+    from lfd_ros.nodes.runner import StopRequest
 
-    assert not issubclass(_StopRequestedError, Exception)
+    stop = StopRequest()
+    assert not stop.requested
+    previous = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        stop.handle(signal.SIGTERM, None)  # returns: nothing raised where the signal landed
+        assert stop.requested and stop.signum == signal.SIGTERM
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN  # a second one is ignored
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)

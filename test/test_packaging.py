@@ -276,7 +276,8 @@ def core_files() -> list[Path]:
 
 
 def executable_roots() -> list[str]:
-    """Modules of the console scripts (``lfd``, ``learner``, ``generator``, ``sim_robot``)."""
+    """Modules of the console scripts (``lfd``, ``learner``, ``generator``, ``sim_robot``,
+    ``teleop_mapping``)."""
     scripts = setup_keyword("entry_points")["console_scripts"]
     return [script.split("=")[1].split(":")[0].strip() for script in scripts]
 

@@ -1,10 +1,15 @@
 """Running one node as an executable: ``learner``, ``generator``, ``sim_robot``.
 
 Ctrl-C and SIGTERM stop the node while its context is still valid, so a node can send its
-last messages (the generator commands zero) before it is destroyed. From the first stop
-signal on, further Ctrl-C / SIGTERM are ignored: the shutdown (the zero command, destroying
-the node and the context) runs to its end and the exit status stays as it was (0 after a
-stop); SIGKILL still ends the process at once.
+last messages (the generator commands zero) before it is destroyed. The signal handler only
+records the request (:class:`StopRequest`); the spin loop checks it after every
+``spin_once`` (at most 0.1 s apart, a control period with the deadline loop) and leaves.
+Nothing is raised into the code the signal interrupts: an exception raised from a signal
+handler lands wherever the main thread happens to be — inside rclpy's task bookkeeping or a
+destructor, where it is swallowed ("Exception ignored in …") and the stop is lost. From the
+first stop signal on, further Ctrl-C / SIGTERM are ignored: the shutdown (the zero command,
+destroying the node and the context) runs to its end and the exit status stays as it was
+(0 after a stop); SIGKILL still ends the process at once.
 
 Transport: unless ``FASTDDS_BUILTIN_TRANSPORTS`` is set, the nodes run Fast DDS on UDPv4
 only, without its shared-memory transport (:func:`configure_transport`,
@@ -18,6 +23,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, MutableMapping
 from functools import partial
 from types import FrameType
@@ -31,10 +37,25 @@ from lfd_ros.errors import LfdError
 from lfd_ros.nodes.deadline import DeadlineLoop
 
 
-class _StopRequestedError(BaseException):
-    """Raised in the main thread by SIGINT / SIGTERM. A BaseException, like
-    KeyboardInterrupt, so the nodes' guards (``except Exception`` around a control tick)
-    let it through: a stop request must end the loop wherever it lands."""
+class StopRequest:
+    """A stop asked for by SIGINT / SIGTERM: the handler sets it, the spin loop reads it.
+
+    ``signum`` is the first stop signal received (None before one)."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self.signum: int | None = None
+
+    def handle(self, signum: int, frame: FrameType | None) -> None:
+        """The signal handler: ignore further stop signals, then record the request."""
+        _ignore_stop_signals()  # first: a second Ctrl-C must not interrupt the shutdown
+        self.signum = signum
+        self._event.set()
+
+    @property
+    def requested(self) -> bool:
+        """Whether a stop signal has arrived."""
+        return self._event.is_set()
 
 
 #: The signals that stop a node.
@@ -80,11 +101,6 @@ def _ignore_stop_signals() -> None:
         signal.signal(signum, signal.SIG_IGN)
 
 
-def _raise_stop(signum: int, frame: FrameType | None) -> None:
-    _ignore_stop_signals()  # first: a second Ctrl-C must not interrupt the shutdown
-    raise _StopRequestedError(signum)
-
-
 def run(factory: Callable[[], Node], args: list[str] | None = None,
         deadline_tick: bool = False) -> None:
     """Create the node with ROS arguments ``args`` (default ``sys.argv``), spin it until
@@ -96,8 +112,9 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     configure_transport()
     rclpy.init(args=args if args is not None else sys.argv,
                signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
     for signum in STOP_SIGNALS:
-        signal.signal(signum, _raise_stop)
+        signal.signal(signum, stop.handle)
     node: Node | None = None
     status = 0
     try:
@@ -109,10 +126,8 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
                                 node.detach_control_timer()).spin_once  # type: ignore[attr-defined]
         else:
             spin = partial(executor.spin_once, timeout_sec=0.1)
-        while rclpy.ok():
+        while rclpy.ok() and not stop.requested:
             spin()
-    except _StopRequestedError:
-        pass
     except (LfdError, ValueError) as err:
         _ignore_stop_signals()
         print(f"{getattr(factory, '__name__', 'node')}: error: {err}", file=sys.stderr)

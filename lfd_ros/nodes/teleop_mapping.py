@@ -1,0 +1,352 @@
+"""Tele-cooperative mapping node: a slave manipulator follows a master of another model, and
+the master feels the slave (the setup of Najafi et al. 2017, issue 11).
+
+Each tick (``rate_hz``, default 200) the newest master and slave states go to the ROS-free
+:class:`lfd_ros.control.teleoperation.JointTeleoperation`: the master joints (names
+``master_joints``) are mapped to a slave reference (``slave_joints``: per slave joint a
+``master_index``, ``sign``, ``scale``, ``offset``, ``slave_lower`` / ``slave_upper``); a
+PID tracks it and the command goes out on ``command_topic`` (``std_msgs/Float64MultiArray``
+in ``slave_joints`` order; ``command_interface`` velocity — the mapped master velocity as
+feedforward —, position or effort); the coupling ``K (q_s − q_ref) − D q̇_ref`` (plus the
+reflected slave contact) is mapped back to the master joints and published as efforts on
+``master_effort_topic``, saturated.
+
+``mapping_space: pose`` (:class:`lfd_ros.control.pose_teleoperation.PoseTeleoperation`):
+the states are ``geometry_msgs/PoseStamped``; the master pose is mapped to a slave pose
+target (``position_scale``, ``base_rotation``, ``base_translation``, the workspace box,
+``orientation`` pass / fixed / ignore), the slave is commanded a ``TwistStamped``
+(velocity: PID on the position plus the mapped master velocity, a proportional law on the
+orientation, for MoveIt Servo or ``sim_robot`` pose mode) or a ``PoseStamped`` target
+(position), and the master gets a ``geometry_msgs/WrenchStamped`` force on
+``master_wrench_topic`` (the Geomagic Touch / Phantom drivers' convention).
+
+Inputs: ``master_state_topic``, ``slave_state_topic`` (``sensor_msgs/JointState``, joints
+by name; pose: ``PoseStamped``), optionally ``contact_wrench_topic``
+(``geometry_msgs/WrenchStamped``).
+
+Services (``std_srvs/Trigger``): ``~/enable`` / ``~/disable`` (a dead-man: disabled, the
+slave holds and the force is zero), ``~/stop`` (disable and command zero at once),
+``~/record/start`` / ``~/record/stop`` (:mod:`lfd_ros.nodes.teleop_recorder`: one mcap
+bag per demonstration under ``record_directory``, its path in the response).
+
+Safety: an input older than ``state_timeout`` (or none yet, or malformed, or NaN/inf) →
+the slave holds (zero velocity / zero effort / the position it had) and the force is zero,
+from the first tick after the timeout, logged once per change; no NaN or inf is ever
+published; every tick is guarded (an exception → zero, logged, the node goes on); zero on
+``~/stop`` and on shutdown (Ctrl-C, SIGTERM: :mod:`lfd_ros.nodes.runner`). Parameters:
+:mod:`lfd_ros.nodes.teleop_parameters` (bad values refused at set time with the reason).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from numpy.typing import NDArray
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from lfd_ros.control.pose_teleoperation import PoseInputs, PoseOutput, PoseTeleoperation
+from lfd_ros.control.teleoperation import (
+    HOLD,
+    JointTeleoperation,
+    TeleopInputs,
+    TeleopOutput,
+    TeleopSettings,
+)
+from lfd_ros.data import conversions as conv
+from lfd_ros.nodes.parameters import current_values, declare
+from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
+from lfd_ros.nodes.teleop_inputs import JointStateInput, PoseInput
+from lfd_ros.nodes.teleop_parameters import SPECS, settings_from, validate
+from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["TeleopMappingNode", "main"]
+
+
+class TeleopMappingNode(Node):
+    """Master → slave mapping, slave tracking and force feedback; see the module docstring.
+
+    Public state: ``enabled`` (the dead-man), ``status`` (``tracking`` / ``holding``),
+    ``hold_reason``, ``failed_ticks`` (ticks that raised, turned into zero),
+    ``nonfinite_count`` (ticks held for a NaN/inf input), ``last_output`` (the last
+    :class:`~lfd_ros.control.teleoperation.TeleopOutput` or
+    :class:`~lfd_ros.control.pose_teleoperation.PoseOutput`), ``recorder``,
+    ``teleoperation`` (the control core).
+    """
+
+    def __init__(self, node_name: str = "teleop_mapping", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        values = declare(self, SPECS, validate)
+        self.rate_hz = float(values["rate_hz"])
+        self.period = 1.0 / self.rate_hz
+        self.enabled = bool(values["start_enabled"])
+        self.status, self.hold_reason = HOLD, "not started"
+        self.failed_ticks = self.nonfinite_count = 0
+        self.last_output: TeleopOutput | PoseOutput | None = None
+        self._on_parameters_set([])
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self.space = values["mapping_space"]
+        self._topics = {name: values[name] for name in (
+            "master_state_topic", "slave_state_topic", "contact_wrench_topic",
+            "master_effort_topic", "master_wrench_topic")}
+        self._frames = values["master_frame"], values["slave_frame"]
+        self._wrench: FloatArray | None = None
+        self._wrench_received_at = -math.inf
+        self.recorder = DemonstrationRecorder()
+        self.master: JointStateInput | PoseInput
+        self.slave: JointStateInput | PoseInput
+        state_type: Any
+        if self.space == "pose":
+            self.master, self.slave, state_type = PoseInput(), PoseInput(), PoseStamped
+            command_type: Any = (TwistStamped if values["command_interface"] == "velocity"
+                                 else PoseStamped)
+            feedback_type, feedback_topic = WrenchStamped, values["master_wrench_topic"]
+        else:
+            self.master = JointStateInput(values["master_joints"], values["master_state_topic"])
+            self.slave = JointStateInput(values["slave_joints"], values["slave_state_topic"])
+            state_type, command_type = JointState, Float64MultiArray
+            feedback_type, feedback_topic = Float64MultiArray, values["master_effort_topic"]
+        self.create_subscription(state_type, values["master_state_topic"], self._on_master,
+                                 STATE_QOS)
+        self.create_subscription(state_type, values["slave_state_topic"], self._on_slave,
+                                 STATE_QOS)
+        if values["contact_wrench_topic"]:
+            self.create_subscription(WrenchStamped, values["contact_wrench_topic"],
+                                     self._on_wrench, STATE_QOS)
+        self._command = self.create_publisher(command_type, values["command_topic"],
+                                              COMMAND_QOS)
+        self._feedback = self.create_publisher(feedback_type, feedback_topic, COMMAND_QOS)
+        self.create_service(Trigger, "~/enable", self._on_enable)
+        self.create_service(Trigger, "~/disable", self._on_disable)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.create_service(Trigger, "~/record/start", self._on_record_start)
+        self.create_service(Trigger, "~/record/stop", self._on_record_stop)
+        self.create_timer(self.period, self._tick)
+
+    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
+        """A new (already validated) configuration: a new control core (the PID starts
+        again from zero), unless only ``record_directory`` changed."""
+        self._values = current_values(self, SPECS)
+        if parameters and all(p.name == "record_directory" for p in parameters):
+            return
+        settings = settings_from(self._values, self.period)
+        self.teleoperation: JointTeleoperation | PoseTeleoperation = (
+            JointTeleoperation(settings) if isinstance(settings, TeleopSettings)
+            else PoseTeleoperation(settings))
+        if parameters:
+            self.get_logger().info("parameters changed: " + ", ".join(
+                p.name for p in parameters))
+
+    # ----------------------------------------------------------------- inputs
+
+    def _on_master(self, msg: Any) -> None:
+        self.master.take(msg)
+        self._record_state(self._topics["master_state_topic"], msg)
+
+    def _on_slave(self, msg: Any) -> None:
+        self.slave.take(msg)
+        self._record_state(self._topics["slave_state_topic"], msg)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        force, torque = msg.wrench.force, msg.wrench.torque
+        self._wrench = np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
+        self._wrench_received_at = time.monotonic()
+        if self.recorder.recording:
+            self.recorder.wrench(self._topics["contact_wrench_topic"], time.time(),
+                                 msg.header.frame_id, self._wrench[:3], self._wrench[3:])
+
+    def _record_state(self, topic: str, msg: Any) -> None:
+        if not self.recorder.recording:
+            return
+        if isinstance(msg, PoseStamped):
+            self.recorder.pose(topic, time.time(), msg.header.frame_id,
+                               conv.pose_to_array(msg.pose))
+            return
+        velocity = msg.velocity if len(msg.velocity) == len(msg.name) else None
+        effort = msg.effort if len(msg.effort) == len(msg.name) else None
+        self.recorder.joint_state(topic, time.time(), msg.name, msg.position, velocity,
+                                  effort)
+
+    # ----------------------------------------------------------------- services
+
+    def _on_enable(self, request: Trigger.Request, response: Trigger.Response
+                   ) -> Trigger.Response:
+        self.teleoperation.pid.reset()
+        self.enabled = True
+        self.get_logger().info("enabled")
+        response.success, response.message = True, "enabled"
+        return response
+
+    def _on_disable(self, request: Trigger.Request, response: Trigger.Response
+                    ) -> Trigger.Response:
+        self.enabled = False
+        self.get_logger().info("disabled: the slave holds, force zero")
+        response.success, response.message = True, "disabled"
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response
+                 ) -> Trigger.Response:
+        self.stop()
+        response.success, response.message = True, "stopped; zero commanded (~/enable resumes)"
+        return response
+
+    def _on_record_start(self, request: Trigger.Request, response: Trigger.Response
+                         ) -> Trigger.Response:
+        try:
+            path = self.recorder.start(self._values["record_directory"])
+        except (RuntimeError, OSError) as err:
+            response.success, response.message = False, str(err)
+            return response
+        self.get_logger().info(f"recording into {path}")
+        response.success, response.message = True, str(path)
+        return response
+
+    def _on_record_stop(self, request: Trigger.Request, response: Trigger.Response
+                        ) -> Trigger.Response:
+        try:
+            path, count = self.recorder.stop()
+        except RuntimeError as err:
+            response.success, response.message = False, str(err)
+            return response
+        self.get_logger().info(f"recording stopped: writing {count} samples to {path}")
+        response.success, response.message = True, str(path)
+        return response
+
+    # ----------------------------------------------------------------- control
+
+    def stop(self) -> None:
+        """Disable and command zero now; ``~/enable`` resumes."""
+        self.enabled = False
+        self._publish_zero("stopped")
+
+    def on_shutdown(self) -> None:
+        """Command zero, and finish a running recording (called by the executable)."""
+        self.enabled = False
+        self._publish_zero("shutting down")
+        for publisher in (self._command, self._feedback):  # the zero must get out
+            try:
+                publisher.wait_for_all_acked(Duration(seconds=0.5))
+            except Exception as err:  # an acknowledgement that fails must not block
+                self.get_logger().warning(f"zero not acknowledged: {err}")
+        if self.recorder.recording:
+            path, _ = self.recorder.stop()
+            self.recorder.wait(timeout=30.0)
+            self.get_logger().info(f"recording written to {path}")
+
+    def _slave_measurement(self) -> FloatArray | None:
+        """The slave's newest position (joints) or pose, for holding it."""
+        slave = self.slave
+        return slave.pose if isinstance(slave, PoseInput) else slave.position
+
+    def _inputs(self, now: float) -> TeleopInputs | PoseInputs:
+        ages = {"master state": self.master.age(now), "slave state": self.slave.age(now)}
+        if self._topics["contact_wrench_topic"]:
+            ages["contact wrench"] = now - self._wrench_received_at
+        master, slave = self.master, self.slave
+        if isinstance(master, PoseInput) and isinstance(slave, PoseInput):
+            force = None if self._wrench is None else self._wrench[:3]
+            return PoseInputs(master.pose, master.velocity, slave.pose, force, ages)
+        assert isinstance(master, JointStateInput) and isinstance(slave, JointStateInput)
+        return TeleopInputs(master.position, master.velocity, slave.position, self._wrench,
+                            ages)
+
+    def _tick(self) -> None:
+        """One guarded tick: whatever fails, zero is published and the cause logged."""
+        try:
+            self._control_tick()
+        except Exception as err:  # the loop must survive anything
+            self.failed_ticks += 1
+            self.get_logger().error(f"control tick failed ({type(err).__name__}: {err}): "
+                                    "commanding zero", throttle_duration_sec=1.0)
+            self._publish_zero(f"{type(err).__name__}: {err}")
+
+    def _control_tick(self) -> None:
+        inputs = self._inputs(time.monotonic())
+        problem = self.master.problem or self.slave.problem
+        if problem and self.enabled:
+            output = self.teleoperation.hold(problem, self._slave_measurement())
+        else:
+            output = self.teleoperation.tick(inputs, self.enabled)  # type: ignore[arg-type]
+        self._report(output)
+        self._publish(output)
+
+    def _report(self, output: TeleopOutput | PoseOutput) -> None:
+        """Log each change between tracking and holding, with the reason."""
+        nonfinite = "NaN/inf" in output.reason
+        if nonfinite:
+            self.nonfinite_count += 1
+        if output.status != self.status or (output.status == HOLD
+                                            and output.reason != self.hold_reason):
+            if output.status == HOLD:
+                self.get_logger().warning(f"{output.reason}: the slave holds, force zero")
+            else:
+                self.get_logger().info("tracking the master")
+        elif nonfinite:
+            self.get_logger().error(f"{output.reason}: commanding zero",
+                                    throttle_duration_sec=1.0)
+        self.status, self.hold_reason = output.status, output.reason
+        self.last_output = output
+
+    def _publish(self, output: TeleopOutput | PoseOutput) -> None:
+        if isinstance(output, PoseOutput):
+            self._publish_pose(output)
+            return
+        if output.command is not None:
+            self._command.publish(Float64MultiArray(data=output.command.tolist()))
+        self._feedback.publish(Float64MultiArray(data=output.master_effort.tolist()))
+        if self.recorder.recording:
+            self.recorder.effort(self._topics["master_effort_topic"], time.time(),
+                                 output.master_effort)
+
+    def _publish_pose(self, output: PoseOutput) -> None:
+        stamp = self.get_clock().now().to_msg()
+        master_frame, slave_frame = self._frames
+        command = output.command
+        if command is not None and command.size == 6:
+            twist = TwistStamped()
+            twist.header.stamp, twist.header.frame_id = stamp, slave_frame
+            linear, angular = twist.twist.linear, twist.twist.angular
+            linear.x, linear.y, linear.z = (float(v) for v in command[:3])
+            angular.x, angular.y, angular.z = (float(v) for v in command[3:])
+            self._command.publish(twist)
+        elif command is not None:
+            target = PoseStamped()
+            target.header.stamp, target.header.frame_id = stamp, slave_frame
+            position, orientation = target.pose.position, target.pose.orientation
+            position.x, position.y, position.z = (float(v) for v in command[:3])
+            orientation.x, orientation.y, orientation.z, orientation.w = (
+                float(v) for v in command[3:])
+            self._command.publish(target)
+        wrench = WrenchStamped()
+        wrench.header.stamp, wrench.header.frame_id = stamp, master_frame
+        force = wrench.wrench.force
+        force.x, force.y, force.z = (float(v) for v in output.master_force)
+        self._feedback.publish(wrench)
+        if self.recorder.recording:
+            self.recorder.wrench(self._topics["master_wrench_topic"], time.time(),
+                                 master_frame, output.master_force, np.zeros(3))
+
+    def _publish_zero(self, reason: str) -> None:
+        """The holding output (never NaN, never raises)."""
+        try:
+            self._publish(self.teleoperation.hold(reason, self._slave_measurement()))
+        except Exception as err:  # a zero that cannot be sent must not end the node
+            self.get_logger().error(f"could not publish zero: {type(err).__name__}: {err}",
+                                    throttle_duration_sec=1.0)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Executable ``teleop_mapping``."""
+    from lfd_ros.nodes.runner import run
+
+    run(TeleopMappingNode, args)
