@@ -248,7 +248,7 @@ def test_nan_master_gives_zero_and_never_a_nan_command(ros: RosHarness) -> None:
     master.positions = bad
     assert ros.spin_until(lambda: teleop.nonfinite_count > 3 and commands.last_is_zero()
                           and efforts.last_is_zero(), timeout=30)
-    assert "NaN/inf" in teleop.hold_reason and "master position" in teleop.hold_reason
+    assert "NaN or inf" in teleop.hold_reason and "master position" in teleop.hold_reason
     assert teleop.failed_ticks == 0
     master.positions = MASTER_POSE
     assert ros.spin_until(lambda: teleop.status == "tracking", timeout=30)
@@ -528,6 +528,6 @@ def test_the_core_holds_from_the_first_tick_beyond_the_timeout(interface: str) -
         assert not held.command.any()
     for bad in ([math.nan, 0.0], [0.0, math.inf]):
         output = teleop.tick(inputs(0.0, bad))
-        assert output.status == "holding" and "NaN/inf" in output.reason
+        assert output.status == "holding" and "NaN or inf" in output.reason
         assert output.command is not None and np.isfinite(output.command).all()
     assert teleop.tick(inputs(0.0), enabled=False).reason == "disabled"

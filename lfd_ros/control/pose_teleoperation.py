@@ -31,7 +31,7 @@ from lfd_ros.control.impedance import saturate
 from lfd_ros.control.mapping import PoseMapping, quaternion_multiply
 from lfd_ros.control.pid import PID, PIDGains
 from lfd_ros.control.teleoperation import HOLD, TRACK
-from lfd_ros.models.inputs import check_limit, check_nonnegative
+from lfd_ros.models.inputs import check_limit, check_nonnegative, check_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -144,15 +144,6 @@ class PoseOutput(NamedTuple):
     saturated: bool
 
 
-def _checked_input(name: str, values: ArrayLike, size: int) -> FloatArray:
-    array = np.asarray(values, dtype=np.float64)
-    if array.shape != (size,):
-        raise ValueError(f"{name} has {array.size} values, needs {size}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} has a NaN/inf value: {array.tolist()}")
-    return array
-
-
 class PoseTeleoperation:
     """The tick of the module docstring."""
 
@@ -169,7 +160,7 @@ class PoseTeleoperation:
         self.pid.reset()
         if self.status != HOLD or self._held is None:
             try:
-                self._held = None if slave_pose is None else _checked_input(
+                self._held = None if slave_pose is None else check_vector(
                     "slave pose", slave_pose, 7).copy()
             except ValueError:
                 self._held = None
@@ -200,10 +191,10 @@ class PoseTeleoperation:
             return self.hold(str(err), inputs.slave_pose)
 
     def _track(self, inputs: PoseInputs) -> PoseOutput:
-        slave = _checked_input("slave pose", inputs.slave_pose, 7)  # type: ignore[arg-type]
-        master = _checked_input("master pose", inputs.master_pose, 7)  # type: ignore[arg-type]
+        slave = check_vector("slave pose", inputs.slave_pose, 7)  # type: ignore[arg-type]
+        master = check_vector("master pose", inputs.master_pose, 7)  # type: ignore[arg-type]
         v_master = (np.zeros(3) if inputs.master_velocity is None else
-                    _checked_input("master velocity", inputs.master_velocity, 3))
+                    check_vector("master velocity", inputs.master_velocity, 3))
         q_slave = slave[3:] / np.linalg.norm(slave[3:])
         target = self.mapping.map(master[:3], master[3:])
         v_target, _ = self.mapping.map_velocity(v_master)
@@ -222,7 +213,7 @@ class PoseTeleoperation:
         contact = None
         if inputs.contact_force is not None:
             contact, _ = self.mapping.to_master_wrench(
-                _checked_input("contact force", inputs.contact_force, 3))
+                check_vector("contact force", inputs.contact_force, 3))
         coupled = self.coupling.force(self.mapping.to_master_position(slave[:3]),
                                       master[:3], v_master, contact)
         if not (np.isfinite(command).all() and np.isfinite(coupled.force).all()):

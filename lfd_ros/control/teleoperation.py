@@ -38,7 +38,7 @@ from lfd_ros.control.coupling import CouplingSettings, ForceCoupling
 from lfd_ros.control.impedance import saturate
 from lfd_ros.control.mapping import JointMapping
 from lfd_ros.control.pid import PID, PIDGains
-from lfd_ros.models.inputs import check_limit
+from lfd_ros.models.inputs import check_limit, check_vector
 
 FloatArray = NDArray[np.float64]
 
@@ -220,17 +220,17 @@ class JointTeleoperation:
             return self.hold("no master state", inputs.slave_position)
         if inputs.slave_position is None:
             return self.hold("no slave state")
-        q_slave = _checked_input("slave position", inputs.slave_position, self.n_slave)
-        q_master = _checked_input("master position", inputs.master_position, self.n_master)
+        q_slave = check_vector("slave position", inputs.slave_position, self.n_slave)
+        q_master = check_vector("master position", inputs.master_position, self.n_master)
         v_master = (np.zeros(self.n_master) if inputs.master_velocity is None else
-                    _checked_input("master velocity", inputs.master_velocity, self.n_master))
+                    check_vector("master velocity", inputs.master_velocity, self.n_master))
         reference = self.mapping.map(q_master)
         v_reference = self.mapping.map_velocity(v_master)
         contact = None
         if self._contact is not None:
             if inputs.contact_wrench is None:
                 raise ValueError("no contact wrench")
-            contact = self._contact @ _checked_input("contact wrench", inputs.contact_wrench, 6)
+            contact = self._contact @ check_vector("contact wrench", inputs.contact_wrench, 6)
         dt = self.settings.period
         interface = self.settings.command_interface
         feedforward = None if interface == "effort" else v_reference
@@ -245,17 +245,6 @@ class JointTeleoperation:
         self.status, self.reason, self._held_position = TRACK, "", None
         return TeleopOutput(output, master_effort, coupled.force, reference, TRACK, "",
                             saturated or coupled.saturated)
-
-
-def _checked_input(name: str, values: ArrayLike, size: int) -> FloatArray:
-    """``values`` as a float array (size,), or ValueError: "<name> has a NaN/inf value"
-    or the wrong size (a message the node counts and logs)."""
-    array = np.asarray(values, dtype=np.float64)
-    if array.shape != (size,):
-        raise ValueError(f"{name} has {array.size} values, needs {size}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} has a NaN/inf value: {array.tolist()}")
-    return array
 
 
 def _finite_or_none(values: ArrayLike | None, size: int) -> FloatArray | None:

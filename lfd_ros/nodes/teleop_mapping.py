@@ -282,7 +282,7 @@ class TeleopMappingNode(Node):
 
     def _report(self, output: TeleopOutput | PoseOutput) -> None:
         """Log each change between tracking and holding, with the reason."""
-        nonfinite = "NaN/inf" in output.reason
+        nonfinite = "NaN or inf" in output.reason  # check_vector's wording
         if nonfinite:
             self.nonfinite_count += 1
         if output.status != self.status or (output.status == HOLD
