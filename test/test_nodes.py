@@ -358,6 +358,19 @@ def test_path_preview_and_diagnostics(ros: RosHarness) -> None:
     status = diagnostics.messages[-1].status[0]
     values = {item.key: item.value for item in status.values}
     assert status.name == "lfd_ros: /generator" and values["model"] == "SEDS"
+    # A goal on ~/goal: the preview plans towards it, not towards the model's own target.
+    goals = ros.node("goal_sender").create_publisher(Float64MultiArray, "/generator/goal", 10)
+    assert ros.wait_for_subscribers(goals)
+    count = len(preview.messages)
+    goals.publish(Float64MultiArray(data=[0.03, 0.02]))
+
+    def ends_at_the_new_goal() -> bool:
+        if len(preview.messages) <= count:
+            return False
+        end = preview.messages[-1].poses[-1].pose.position
+        return bool(np.hypot(end.x - 0.03, end.y - 0.02) < 5e-3)
+
+    assert ros.spin_until(ends_at_the_new_goal, 60)
     assert float(values["achieved_rate_hz"]) > 50  # a 100 Hz generator, on a busy machine
     assert float(values["tick_p99_us"]) > 0
 

@@ -280,11 +280,6 @@ class DynamicalSystemModel(MotionModel):
             self.goal_tolerance_ = tolerance
         self.dt_ = data.dt
         self.duration_ = data.duration
-        self._reset_online()
-
-    def _reset_online(self) -> None:
-        """Nothing to reset: a fitted model holds no run state (its runners do,
-        :class:`~lfd_ros.models.dynamical_system_runner.DynamicalSystemRunner`)."""
 
     def _check_time_constant(self) -> None:
         tau = self.goal_time_constant
@@ -311,7 +306,6 @@ class DynamicalSystemModel(MotionModel):
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"{key}: must be a finite number > 0, got {value!r}")
             setattr(self, f"{key}_", float(value))
-        self._reset_online()
 
     # -- MotionModel ---------------------------------------------------------------------
 

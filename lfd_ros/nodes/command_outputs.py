@@ -259,11 +259,12 @@ class CommandOutputs:
 
 
 def path_preview(model: MotionModel, state: FloatArray, period: float, frame: str,
-                 stamp: Any, max_poses: int = 500) -> Path:
-    """``~/path``: the motion ``model`` plans from ``state`` (D,) (rolled out at ``period``,
-    at least 20 ms, up to 30 s) as a ``nav_msgs/Path`` of at most about ``max_poses`` poses
-    in ``frame``, for a model with x/y(/z) dimensions."""
-    _, positions, _ = reproduce(model, state, max(period, 0.02), max_duration=30.0)
+                 stamp: Any, max_poses: int = 500, goal: FloatArray | None = None) -> Path:
+    """``~/path``: the motion ``model`` plans from ``state`` (D,) towards ``goal`` (default
+    its own; rolled out at ``period``, at least 20 ms, up to 30 s) as a ``nav_msgs/Path`` of
+    at most about ``max_poses`` poses in ``frame``, for a model with x/y(/z) dimensions."""
+    _, positions, _ = reproduce(model, state, max(period, 0.02), max_duration=30.0,
+                                goal=goal)
     slots = _PoseSlots(tuple(model.names_), "~/path")
     message = Path()
     message.header.stamp, message.header.frame_id = stamp, frame

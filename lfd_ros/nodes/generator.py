@@ -322,7 +322,7 @@ class GeneratorNode(Node):
         if self.model is not None and {"x", "y"} <= set(self.model.names_):
             self._path_publisher.publish(path_preview(
                 self.model, state, self.period, self._values["pose_frame"],
-                self.get_clock().now().to_msg()))
+                self.get_clock().now().to_msg(), goal=self._control and self._control.goal))
 
     def statistics(self) -> dict[str, float]:
         """Rate, tick times, delay and speed over the last 5 s (``TickStatistics.summary``)."""
