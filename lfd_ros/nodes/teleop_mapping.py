@@ -302,8 +302,9 @@ class TeleopMappingNode(Node):
             self._publish_pose(output)
             return
         if output.command is not None:
-            self._command.publish(Float64MultiArray(data=output.command.tolist()))
-        self._feedback.publish(Float64MultiArray(data=output.master_effort.tolist()))
+            self._command.publish(Float64MultiArray(data=conv.float64_sequence(output.command)))
+        self._feedback.publish(
+            Float64MultiArray(data=conv.float64_sequence(output.master_effort)))
         if self.recorder.recording:
             self.recorder.effort(self._topics["master_effort_topic"], time.time(),
                                  output.master_effort)
@@ -315,22 +316,17 @@ class TeleopMappingNode(Node):
         if command is not None and command.size == 6:
             twist = TwistStamped()
             twist.header.stamp, twist.header.frame_id = stamp, slave_frame
-            linear, angular = twist.twist.linear, twist.twist.angular
-            linear.x, linear.y, linear.z = (float(v) for v in command[:3])
-            angular.x, angular.y, angular.z = (float(v) for v in command[3:])
+            conv.fill_vector3(twist.twist.linear, command[:3])
+            conv.fill_vector3(twist.twist.angular, command[3:])
             self._command.publish(twist)
         elif command is not None:
             target = PoseStamped()
             target.header.stamp, target.header.frame_id = stamp, slave_frame
-            position, orientation = target.pose.position, target.pose.orientation
-            position.x, position.y, position.z = (float(v) for v in command[:3])
-            orientation.x, orientation.y, orientation.z, orientation.w = (
-                float(v) for v in command[3:])
+            conv.fill_pose(target.pose, command)
             self._command.publish(target)
         wrench = WrenchStamped()
         wrench.header.stamp, wrench.header.frame_id = stamp, master_frame
-        force = wrench.wrench.force
-        force.x, force.y, force.z = (float(v) for v in output.master_force)
+        conv.fill_vector3(wrench.wrench.force, output.master_force)
         self._feedback.publish(wrench)
         if self.recorder.recording:
             self.recorder.wrench(self._topics["master_wrench_topic"], time.time(),
