@@ -47,11 +47,19 @@ def overrunning_tick(stamps: list[float], seconds: float) -> Callable[[], None]:
 
 def test_ticks_missed_by_an_overrun_are_caught_up(ros: RosHarness) -> None:
     stamps: list[float] = []
-    loop = DeadlineLoop(ros.executor, 0.01, overrunning_tick(stamps, 0.045), max_lag=10.0)
+    deadlines: list[float] = []
+    overrun = overrunning_tick(stamps, 0.045)
+
+    def tick() -> None:
+        deadlines.append(loop.deadline)  # type: ignore[arg-type]
+        overrun()
+
+    loop = DeadlineLoop(ros.executor, 0.01, tick, max_lag=10.0)
     assert loop.spin_until(lambda: len(stamps) >= 12, timeout=60)
     assert loop.ticks == 12 and loop.skipped == 0
-    # Every tick keeps to its own deadline or later: the grid did not move.
-    assert stamps[-1] - stamps[0] >= 11 * 0.01 - 1e-3
+    # The grid did not move: tick k had the deadline d0 + k T, and none ran before it.
+    np.testing.assert_allclose(np.diff(deadlines), 0.01, rtol=0, atol=1e-9)
+    assert all(stamp >= deadline for stamp, deadline in zip(stamps, deadlines, strict=True))
 
 
 def test_a_stall_beyond_the_lag_drops_deadlines_instead_of_bursting(ros: RosHarness) -> None:

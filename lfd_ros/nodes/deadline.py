@@ -95,6 +95,12 @@ class DeadlineLoop:
         self.skipped = 0
         self._deadline: float | None = None
 
+    @property
+    def deadline(self) -> float | None:
+        """The ``time.perf_counter`` deadline of the tick running now (inside the tick) or
+        of the next one (between ticks); None before the first :meth:`spin_once`."""
+        return self._deadline
+
     def reset(self) -> None:
         """Start a new grid: the next :meth:`spin_once` ticks one period from then (after
         a pause in which the loop was not spun)."""
