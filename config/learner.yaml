@@ -11,11 +11,15 @@ learner:
     split: gap               # gap | marker | none
     max_gap: 0.5             # s: a longer pause starts a new demonstration
     marker_topic: ""         # std_msgs/Bool start/stop topic for split: marker
-    model_type: dmp          # dmp | cartesian_dmp | seds | gmr
+    reference_topic: /teleop_mapping/reference  # the reference the slave was pulled to (the mapped master)
+    force_topic: /teleop_mapping/slave_force    # the coupling force on the slave, in the state's order
+    model_type: dmp          # dmp | cartesian_dmp | seds | gmr | assistance
     n_weights: 50            # basis functions per dimension [dmp, cartesian_dmp]; 0 = automatic for dmp: DTW elbow
     phase_stop_gain: 100.0   # phase stopping gain α_e while the robot lags, 1/unit² (0 = off) [dmp, cartesian_dmp]
-    n_components: 5          # Gaussians K [seds, gmr]; 0 = automatic for seds: BIC of the EM mixture
+    n_components: 5          # Gaussians K [seds, gmr, assistance]; 0 = automatic for seds: BIC of the EM mixture
     objective: mse           # fit objective: mse | likelihood [seds]
+    n_phase_nodes: 21        # phase nodes of the stiffness and damping [assistance]
+    phase_bandwidth: 0.05    # width of each phase node's window, in phase [assistance]
     resample_hz: 100.0       # 0 = keep the recorded rate
     smooth_window_s: 0.1     # Savitzky-Golay window (0 = no smoothing)
     trim_threshold: 0.01     # trim still start/end below this speed (0 = keep)

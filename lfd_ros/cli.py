@@ -65,6 +65,12 @@ def _add_reading_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--max-gap", type=float, default=bags.DEFAULT_MAX_GAP,
                        help="pause in s that starts a new demonstration (default: %(default)s)")
     group.add_argument("--marker-topic", help="std_msgs/Bool start/stop topic for --split marker")
+    for channel in registry.shared_channels():
+        models = ", ".join(m.name for m in registry.model_types() if channel in m.channels)
+        group.add_argument(f"--{channel.parameter.replace('_', '-')}", dest=channel.parameter,
+                           default=channel.default_topic,
+                           help=_escape(f"{channel.description} [{models}] (default: "
+                                        f"{channel.default_topic})"))
 
 
 def _reading_kwargs(args: argparse.Namespace) -> dict[str, object]:
@@ -127,6 +133,7 @@ def _command_fit(args: argparse.Namespace) -> int:
         split=args.split,
         max_gap=args.max_gap,
         marker_topic=args.marker_topic,
+        channel_topics={c.name: getattr(args, c.parameter) for c in registry.shared_channels()},
         model=args.model,
         hyperparameters=_hyperparameters(args),
         preprocessing=Preprocessing(

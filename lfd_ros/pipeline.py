@@ -18,7 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from lfd_ros.data.bags import DEFAULT_MAX_GAP, read_demonstrations
+from lfd_ros.data import conversions as conv
+from lfd_ros.data.bags import DEFAULT_MAX_GAP, bag_info, find_bags, read_demonstrations
+from lfd_ros.data.channels import attach_channels
 from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.data.preprocessing import DEFAULT_WINDOW_S, Preprocessing, preprocess
 from lfd_ros.errors import ConvergenceWarning
@@ -64,6 +66,11 @@ class FitConfig:
         Bag paths (rosbag2 folders, .mcap, .db3, .bag) or folders of bags.
     topic, joints, dims, parent_frame, child_frame, split, max_gap, marker_topic
         How demonstrations are read (:func:`lfd_ros.data.bags.read_demonstrations`).
+    channel_topics : mapping of str to str
+        For model types fitted from more than the state (:attr:`ModelType.channels
+        <lfd_ros.models.registry.ModelType.channels>`, e.g. the assistance's
+        ``reference`` and ``force``): channel name → topic; a channel not given is read
+        from its registered default topic.
     model : str
         Model type, a name of :mod:`lfd_ros.models.registry`: "dmp", "cartesian_dmp",
         "seds", "gmr".
@@ -91,6 +98,7 @@ class FitConfig:
     split: str = "gap"
     max_gap: float = DEFAULT_MAX_GAP
     marker_topic: str | None = None
+    channel_topics: Mapping[str, str] = field(default_factory=dict)
     model: str = registry.DEFAULT_MODEL
     hyperparameters: Mapping[str, Any] = field(default_factory=dict)
     preprocessing: Preprocessing = field(default_factory=Preprocessing)
@@ -108,6 +116,14 @@ class FitConfig:
             raise ValueError("marker_topic: split 'marker' needs a std_msgs/Bool topic")
         if not self.max_gap > 0:
             raise ValueError(f"max_gap must be > 0 s, got {self.max_gap}")
+        known = {channel.name for channel in registry.shared_channels()}
+        for name, topic in self.channel_topics.items():
+            if name not in known:
+                raise ValueError(f"channel_topics: no model type reads a channel {name!r} "
+                                 f"(known: {', '.join(sorted(known)) or 'none'})")
+            if not isinstance(topic, str):
+                raise ValueError(f"channel_topics: {name}: a topic name is needed, got "
+                                 f"{topic!r}")
         self.model_hyperparameters()
         return self
 
@@ -165,22 +181,46 @@ class FitResult:
         return "\n".join(f"{key}: {value}" for key, value in self.summary().items())
 
 
-def read(config: FitConfig) -> DemonstrationSet:
-    """Read and preprocess the demonstrations of ``config``."""
-    demos = read_demonstrations(
+def _read_topic(config: FitConfig, topic: str | None, *, channel: bool = False
+                ) -> DemonstrationSet:
+    """The demonstrations on ``topic`` cut as ``config`` says. A channel topic keeps
+    ``config.joints`` only when it is a JointState (a Float64MultiArray has no names) and
+    all its dimensions (they are matched to the state's by
+    :func:`~lfd_ros.data.channels.attach_channels`)."""
+    joints, dims = config.joints, config.dims
+    if channel:
+        dims = None
+        bags = [bag for path in config.bags for bag in find_bags(path)]
+        if bags and topic and bag_info(bags[0]).topic(topic).msgtype != conv.JOINT_STATE:
+            joints = None
+    return read_demonstrations(
         list(config.bags),
-        config.topic,
-        joints=config.joints,
-        dims=config.dims,
+        topic,
+        joints=joints,
+        dims=dims,
         parent_frame=config.parent_frame,
         child_frame=config.child_frame,
         split=config.split,  # type: ignore[arg-type]
         max_gap=config.max_gap,
         marker_topic=config.marker_topic,
     )
+
+
+def read(config: FitConfig) -> DemonstrationSet:
+    """Read and preprocess the demonstrations of ``config`` (with the model type's
+    channels attached as extra columns, if it has any)."""
+    model_type = registry.get(config.model)
+    demos = _read_topic(config, config.topic)
+    if model_type.channels:
+        demos = attach_channels(demos, {
+            channel.name: _read_topic(config, config.channel_topics.get(
+                channel.name, channel.default_topic), channel=True)
+            for channel in model_type.channels})
     preprocessing = config.preprocessing
-    if registry.get(config.model).common_target and preprocessing.shift_to == "none":
+    if model_type.common_target and preprocessing.shift_to == "none":
         preprocessing = dataclasses.replace(preprocessing, shift_to="mean")
+    if model_type.preprocessing:
+        preprocessing = dataclasses.replace(preprocessing, **dict(model_type.preprocessing))
     return preprocess(demos, preprocessing)
 
 
@@ -209,7 +249,8 @@ def fit(config: FitConfig) -> FitResult:
         # preprocess() replaced the recorded velocities: the model saw only estimates
         details = {"velocity_source": _preprocessing_velocity_source(config.preprocessing),
                    **details}
-    result = FitResult(model, demos, fit_time, reproduction_error(model, demos), details)
+    evaluate = model_type.evaluate or reproduction_error
+    result = FitResult(model, demos, fit_time, evaluate(model, demos), details)
     if config.output:
         save_model(model, Path(config.output))
     return result

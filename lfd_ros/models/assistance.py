@@ -50,14 +50,19 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.errors import DemonstrationError
+from lfd_ros.evaluation.metrics import dtw_distance
+from lfd_ros.models.base import MotionModel
 from lfd_ros.models.gmm import GaussianMixture
 from lfd_ros.models.gmr import GaussianMixtureRegression, check_mixture
+
+if TYPE_CHECKING:
+    from lfd_ros.models.assistance_runner import AssistanceRunner
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -179,10 +184,13 @@ def _positive_float(name: str, value: object, *, allow_zero: bool = False) -> fl
     return number
 
 
-class AssistanceModel:
+class AssistanceModel(MotionModel):
     """Reference, stiffness and damping of the therapist's assistance over the phase.
 
-    See the module docstring for the estimator.
+    See the module docstring for the estimator. As a
+    :class:`~lfd_ros.models.base.MotionModel` its runner
+    (:class:`~lfd_ros.models.assistance_runner.AssistanceRunner`) advances the phase at
+    the demonstrated pace and gives the reference as a trajectory.
 
     Parameters
     ----------
@@ -204,6 +212,8 @@ class AssistanceModel:
 
     Attributes
     ----------
+    names_ : tuple of str
+        The D axis names (the slave's joints), ``q0 …`` unless given to :meth:`fit`.
     n_dims_ : int
         D.
     n_demonstrations_ : int
@@ -236,7 +246,7 @@ class AssistanceModel:
         reg_covar: float = 1e-6,
         *,
         tol: float = 1e-6,
-        max_iter: int = 200,
+        max_iter: int = 1000,
         n_phase_nodes: int = 21,
         phase_bandwidth: float = 0.05,
         error_tolerance: float = 1e-9,
@@ -270,7 +280,8 @@ class AssistanceModel:
     # -- fitting -------------------------------------------------------------------------
 
     def fit(self, times: Sequence[ArrayLike], reference: Sequence[ArrayLike],
-            slave: Sequence[ArrayLike], force: Sequence[ArrayLike]) -> AssistanceModel:
+            slave: Sequence[ArrayLike], force: Sequence[ArrayLike],
+            names: Sequence[str] | None = None) -> AssistanceModel:
         """Fit to demonstrations; returns ``self``.
 
         Parameters
@@ -283,6 +294,8 @@ class AssistanceModel:
             The slave's positions.
         force : list of array_like, each shape (T_i, D)
             The coupling force on the slave, N.
+        names : sequence of str, optional
+            The D axis names (default ``q0 … q{D-1}``).
 
         Warns
         -----
@@ -320,6 +333,7 @@ class AssistanceModel:
         self.converged_: bool | None = bool(gmm.converged_)
         self._set_mixture(gmm.priors_, means, 0.5 * (covariances + covariances.swapaxes(1, 2)))
         self.n_dims_ = int(n_dims)
+        self.names_ = _axis_names(names, self.n_dims_)
         self.n_demonstrations_ = len(demos)
         self.mean_duration_ = float(np.mean([float(np.ptp(np.asarray(t, dtype=np.float64)))
                                              for t in times]))
@@ -400,6 +414,35 @@ class AssistanceModel:
         self.priors_, self.means_, self.covariances_ = priors, means, covariances
         self._n_out = n_out
 
+    # -- the motion-model interface -------------------------------------------------------
+
+    @property
+    def goal(self) -> FloatArray:
+        """The end of the learned reference, ``x_ref(1)`` (D,)."""
+        return self.assistance_at(1.0).reference
+
+    def runner(self) -> AssistanceRunner:
+        """A fresh run of the assistance (phase 0, not started)."""
+        from lfd_ros.models.assistance_runner import AssistanceRunner
+
+        self._check_fitted()
+        return AssistanceRunner(self)
+
+    def reference_error(self, times: Sequence[ArrayLike], reference: Sequence[ArrayLike],
+                        *, most: int = 200) -> float:
+        """Mean over demonstrations of the DTW distance between the learned reference at
+        each sample's phase and the demonstrated reference, divided by the aligned length
+        (both thinned to at most ``most`` samples): a mean distance, units of the state."""
+        self._check_fitted()
+        errors = []
+        for t, x_ref in zip(times, reference):
+            t = np.asarray(t, dtype=np.float64)
+            x_ref = np.asarray(x_ref, dtype=np.float64).reshape(t.size, -1)
+            keep = np.unique(np.linspace(0, t.size - 1, min(most, t.size)).round().astype(int))
+            learned = self.assistance_batch((t[keep] - t[0]) / (t[-1] - t[0])).reference
+            errors.append(dtw_distance(learned, x_ref[keep]) / keep.size)
+        return float(np.mean(errors))
+
     # -- prediction ----------------------------------------------------------------------
 
     def _check_fitted(self) -> None:
@@ -459,6 +502,7 @@ class AssistanceModel:
             "type": self.TYPE,
             "version": self.VERSION,
             "hyperparameters": self._hyperparameters(),
+            "names": list(self.names_),
             "n_dims": self.n_dims_,
             "n_demonstrations": self.n_demonstrations_,
             "mean_duration": self.mean_duration_,
@@ -511,6 +555,11 @@ class AssistanceModel:
         model._set_mixture(p, m, c)
         model.converged_ = None
         model.n_dims_ = n_dims
+        names = data.get("names")
+        if names is not None and not (isinstance(names, list)
+                                      and all(isinstance(n, str) for n in names)):
+            raise ValueError("names: must be a list of strings")
+        model.names_ = _axis_names(names, n_dims)
         model.n_demonstrations_ = _positive_int("n_demonstrations",
                                                 data.get("n_demonstrations"), 1)
         model.mean_duration_ = _positive_float("mean_duration", data.get("mean_duration"))
@@ -574,6 +623,16 @@ def _local_linear_gains(design: FloatArray, target: FloatArray, identifiable: li
         if best is None or residual < best[0]:
             best = (residual, gains)
     return (np.zeros(2) if best is None else best[1]), clipped
+
+
+def _axis_names(names: Sequence[str] | None, n_dims: int) -> tuple[str, ...]:
+    """``names`` as a tuple of D distinct strings, or ``q0 … q{D-1}``; ValueError."""
+    if names is None:
+        return tuple(f"q{i}" for i in range(n_dims))
+    result = tuple(names)
+    if len(result) != n_dims or len(set(result)) != n_dims:
+        raise ValueError(f"names: must be {n_dims} distinct names, got {list(result)}")
+    return result
 
 
 def _field(data: dict[str, Any], key: str, shape: tuple[int, ...] | None = None) -> FloatArray:

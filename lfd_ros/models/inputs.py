@@ -236,3 +236,15 @@ def check_limit(name: str, value: float | ArrayLike | None,
     if value is None:
         return None
     return check_per_axis(name, value, size, low=0.0, low_open=True, finite=False)
+
+
+def finite_or_none(values: ArrayLike | None, size: int) -> FloatArray | None:
+    """``values`` as a float copy (size,) if it is one and finite, else None (never
+    raises: for holding on the last good value)."""
+    if values is None:
+        return None
+    try:
+        array = np.array(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return array if array.shape == (size,) and np.isfinite(array).all() else None

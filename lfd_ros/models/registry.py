@@ -2,12 +2,12 @@
 fitting pipeline and the model files know about each kind of model.
 
 Each :class:`ModelType` names the type once (``"dmp"``, ``"cartesian_dmp"``, ``"seds"``,
-``"gmr"``: the ``--model`` choice, the ``model_type`` parameter and the ``type`` field of
-model files), points at its class (``"module:Class"``, imported when first needed), says how
-it is fitted, and lists the hyperparameters it exposes. A hyperparameter's default is read
-from the class's ``__init__`` signature (scikit-learn style), so it is written once, in the
-class; a pipeline default that differs from the class default is stated in its
-:class:`Hyperparameter` here. Everything else is derived:
+``"gmr"``, ``"assistance"``: the ``--model`` choice, the ``model_type`` parameter and the
+``type`` field of model files), points at its class (``"module:Class"``, imported when
+first needed), says how it is fitted, and lists the hyperparameters it exposes. A
+hyperparameter's default is read from the class's ``__init__`` signature (scikit-learn
+style), so it is written once, in the class; a pipeline default that differs from the class
+default is stated in its :class:`Hyperparameter` here. Everything else is derived:
 
 * :mod:`lfd_ros.models.serialization` looks classes up by ``type`` (and old spellings,
   :attr:`ModelType.aliases`);
@@ -15,14 +15,18 @@ class; a pipeline default that differs from the class default is stated in its
   :attr:`ModelType.fitter`;
 * ``lfd fit`` builds ``--model`` and one flag per :func:`shared_hyperparameters` entry;
 * the learner node declares one parameter per :func:`shared_hyperparameters` entry, and a
-  test checks ``config/learner.yaml`` against them.
+  test checks ``config/learner.yaml`` against them;
+* a type fitted from more than the state lists its :class:`Channel` s (the assistance's
+  ``reference`` and ``force``): the pipeline reads and attaches them, ``lfd fit`` has a
+  ``--<channel>-topic`` flag and the learner a ``<channel>_topic`` parameter for each
+  (:func:`shared_channels`).
 
 Models that expose a hyperparameter of the same name (``n_weights`` of both DMPs) share one
 flag and one learner parameter, so they must agree on its type and default.
 
 >>> from lfd_ros.models import registry
 >>> registry.model_names()
-('dmp', 'cartesian_dmp', 'seds', 'gmr')
+('dmp', 'cartesian_dmp', 'seds', 'gmr', 'assistance')
 >>> registry.get("seds").defaults()
 {'n_components': 5, 'objective': 'mse'}
 """
@@ -203,6 +207,37 @@ def fit_with_constructor(
 
 
 @dataclass(frozen=True)
+class Channel:
+    """A second recorded signal a model type is fitted from, besides the state: its topic
+    is read like the state's and attached as extra columns
+    (:func:`lfd_ros.data.channels.attach_channels`).
+
+    Attributes
+    ----------
+    name : str
+        Column prefix and the key of ``FitConfig.channel_topics``; ``<name>_topic`` is the
+        learner parameter and ``--<name>-topic`` the ``lfd fit`` flag.
+    default_topic : str
+        Where the recorder writes it.
+    description : str
+        What it is (units included).
+    """
+
+    name: str
+    default_topic: str
+    description: str
+
+    @property
+    def parameter(self) -> str:
+        """The learner parameter (and, with ``-``, the ``lfd fit`` flag): ``<name>_topic``."""
+        return f"{self.name}_topic"
+
+
+#: ``evaluate(model, demonstrations)`` → the fit summary's ``reproduction_error``.
+Evaluator = Callable[[MotionModel, DemonstrationSet], float]
+
+
+@dataclass(frozen=True)
 class ModelType:
     """One registered model type.
 
@@ -225,6 +260,14 @@ class ModelType:
     common_target : bool
         True for dynamical systems ``ẋ = f(x)`` that need every demonstration to end at
         one target: the pipeline then shifts them to their mean goal unless told otherwise.
+    channels : tuple of Channel
+        Signals read besides the state (their columns reach the fitter with the state's).
+    preprocessing : tuple of (str, object)
+        :class:`~lfd_ros.data.preprocessing.Preprocessing` fields this type always sets
+        (e.g. ``("normalize_time", False)``: it needs the demonstrations' real durations).
+    evaluate : Evaluator or None
+        How the fit summary's reproduction error is computed (None: the open-loop
+        reproduction, :func:`lfd_ros.evaluation.rollout.reproduction_error`).
     """
 
     name: str
@@ -234,6 +277,9 @@ class ModelType:
     fitter: Fitter = field(default=fit_with_constructor)
     aliases: tuple[str, ...] = ()
     common_target: bool = False
+    channels: tuple[Channel, ...] = ()
+    preprocessing: tuple[tuple[str, Any], ...] = ()
+    evaluate: Evaluator | None = None
 
     def model_class(self) -> type[MotionModel]:
         """The model class, imported on first use."""
@@ -446,6 +492,19 @@ def shared_hyperparameters() -> tuple[ResolvedHyperparameter, ...]:
     return tuple(shared)
 
 
+def shared_channels() -> tuple[Channel, ...]:
+    """Every channel of any registered type, once by name (one flag and one learner
+    parameter each); TypeError when two types give one name different default topics."""
+    channels: dict[str, Channel] = {}
+    for model_type in _MODEL_TYPES.values():
+        for channel in model_type.channels:
+            known = channels.setdefault(channel.name, channel)
+            if known.default_topic != channel.default_topic:
+                raise TypeError(f"channel {channel.name}: default topics "
+                                f"{known.default_topic!r} and {channel.default_topic!r} differ")
+    return tuple(channels.values())
+
+
 def validate_hyperparameters(model: str, given: Mapping[str, Any]) -> dict[str, Any]:
     """Check ``given`` hyperparameters for a fit of ``model`` and return every
     hyperparameter of ``model`` resolved (:meth:`ModelType.resolve`).
@@ -515,6 +574,49 @@ def _fit_seds(
     return model, details
 
 
+def _fit_assistance(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """The tele-cooperative assistance from the slave state with its reference and force
+    channels. Details: the learned stiffness range and whether any gain was unidentifiable."""
+    import numpy as np
+
+    names, times, reference, slave, force = _assistance_data(demonstrations)
+    model = model_type.new_model(hyperparameters, random_state)
+    model.fit(times, reference, slave, force, names=names)  # type: ignore[attr-defined]
+    stiffness = model.stiffness_nodes_  # type: ignore[attr-defined]
+    details = {"stiffness_range": [round(float(np.min(stiffness)), 4),
+                                   round(float(np.max(stiffness)), 4)],
+               "unidentified": bool(model.unidentified_stiffness_.any()  # type: ignore[attr-defined]
+                                    or model.unidentified_damping_.any())}  # type: ignore[attr-defined]
+    return model, details
+
+
+def _assistance_data(demonstrations: DemonstrationSet) -> tuple[Any, ...]:
+    """(names, times, reference, slave, force) lists of demonstrations with channels."""
+    from lfd_ros.data.channels import split_channels
+
+    times, reference, slave, force = [], [], [], []
+    names: tuple[str, ...] = ()
+    for demo in demonstrations:
+        names, state, channels = split_channels(demo, ("reference", "force"))
+        times.append(demo.times)
+        slave.append(state)
+        reference.append(channels["reference"])
+        force.append(channels["force"])
+    return names, times, reference, slave, force
+
+
+def _evaluate_assistance(model: MotionModel, demonstrations: DemonstrationSet) -> float:
+    """The learned reference's mean DTW distance to the demonstrated references."""
+    _, times, reference, _, _ = _assistance_data(demonstrations)
+    error: float = model.reference_error(times, reference)  # type: ignore[attr-defined]
+    return error
+
+
 _DMP_BASES = Hyperparameter(
     "n_weights", "basis functions per dimension", minimum=1, maximum=100_000)
 _PHASE_STOP_GAIN = Hyperparameter(
@@ -557,4 +659,25 @@ register(ModelType(
     description="unconstrained GMM/GMR dynamical system x' = f(x)",
     hyperparameters=(_GAUSSIANS,),
     common_target=True,
+))
+register(ModelType(
+    name="assistance",
+    class_path="lfd_ros.models.assistance:AssistanceModel",
+    description="tele-cooperative assistance: reference, stiffness and damping over the phase",
+    hyperparameters=(
+        _GAUSSIANS,
+        Hyperparameter("n_phase_nodes", "phase nodes of the stiffness and damping",
+                       minimum=2, maximum=10_000),
+        Hyperparameter("phase_bandwidth", "width of each phase node's window, in phase",
+                       minimum=1e-6, maximum=10.0),
+    ),
+    fitter=_fit_assistance,
+    channels=(
+        Channel("reference", "/teleop_mapping/reference",
+                "the reference the slave was pulled to (the mapped master)"),
+        Channel("force", "/teleop_mapping/slave_force",
+                "the coupling force on the slave, in the state's order"),
+    ),
+    preprocessing=(("normalize_time", False), ("trim_threshold", None)),
+    evaluate=_evaluate_assistance,
 ))

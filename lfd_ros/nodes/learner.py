@@ -74,6 +74,8 @@ SPECS = (
     Spec("max_gap", 0.5, "pause (s) that starts a new demonstration",
          check=in_range(0.0, 1e6, low_open=True)),
     Spec("marker_topic", "", "std_msgs/Bool start/stop topic for split=marker"),
+    *(Spec(channel.parameter, channel.default_topic, channel.description)
+      for channel in registry.shared_channels()),
     *model_specs(),
     Spec("resample_hz", 100.0, "resample demonstrations to this rate (0 = keep)",
          check=in_range(0.0, 1e5)),
@@ -103,6 +105,7 @@ def config_from_parameters(values: dict[str, Any]) -> FitConfig:
         split=values["split"],
         max_gap=float(values["max_gap"]),
         marker_topic=values["marker_topic"] or None,
+        channel_topics={c.name: values[c.parameter] for c in registry.shared_channels()},
         model=values["model_type"],
         hyperparameters={h.name: values[h.name] for h in registry.shared_hyperparameters()
                          if h.name in values},
@@ -164,7 +167,10 @@ class LearnerNode(Node):
                 future.set_result(self.fit_now())
             finally:
                 self._busy.release()
-                self._wake.trigger()  # resume a ~/fit call awaiting the result
+                try:
+                    self._wake.trigger()  # resume a ~/fit call awaiting the result
+                except Exception:  # the node was destroyed meanwhile: nobody awaits it
+                    pass
 
         threading.Thread(target=work, name="lfd_fit", daemon=True).start()
         return True
