@@ -34,6 +34,8 @@ from lfd_ros.control.mapping import JointMapping
 from lfd_ros.control.pid import PIDGains
 from lfd_ros.control.teleoperation import JointTeleoperation, TeleopInputs, TeleopSettings
 from lfd_ros.data.bags import bag_info, read_demonstrations
+from lfd_ros.models.assistance import AssistanceModel
+from lfd_ros.models.serialization import load_model
 from lfd_ros.nodes.harness import RosHarness, unique_domain_id
 from lfd_ros.nodes.qos import STATE_QOS
 from lfd_ros.nodes.sim_robot import SimRobotNode
@@ -355,6 +357,24 @@ def test_a_recording_round_trips_through_read_demonstrations_and_lfd_fit(
          "-o", str(model)], cwd=ROOT, capture_output=True, text=True, timeout=180)
     assert fitted.returncode == 0, fitted.stdout + fitted.stderr
     assert model.exists()
+    # The same bag holds the assistance's channels: the reference and the force on the
+    # slave (here the virtual coupling K (q_ref - q_s), K = 3 N m/rad, no damping).
+    topics_of_node = {"/teleop_mapping/reference", "/teleop_mapping/slave_force"}
+    assert topics_of_node <= topics
+    assistance = tmp_path / "assistance.json"
+    fitted = subprocess.run(
+        [str(BIN / "lfd"), "fit", str(path), "--topic", SLAVE_TOPIC, "--joints", *SLAVE,
+         "--split", "marker", "--marker-topic", "/demonstration_active", "--model",
+         "assistance", "--n-components", "3", "-o", str(assistance)],
+        cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert fitted.returncode == 0, fitted.stdout + fitted.stderr
+    learned = load_model(assistance)
+    assert isinstance(learned, AssistanceModel) and list(learned.names_) == SLAVE
+    moving = learned.assistance_batch(np.linspace(0.2, 0.6, 9))
+    identified = ~learned.unidentified_stiffness_
+    assert identified.sum() >= 3
+    np.testing.assert_allclose(np.median(moving.stiffness[:, identified], axis=0), 3.0,
+                               rtol=0.2)
 
 
 def test_the_executable_runs_next_to_two_sim_robots_and_stops_on_sigterm() -> None:

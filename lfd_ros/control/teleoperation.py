@@ -38,7 +38,7 @@ from lfd_ros.control.coupling import CouplingSettings, ForceCoupling
 from lfd_ros.control.impedance import saturate
 from lfd_ros.control.mapping import JointMapping
 from lfd_ros.control.pid import PID, PIDGains
-from lfd_ros.models.inputs import check_limit, check_vector
+from lfd_ros.models.inputs import check_limit, check_vector, finite_or_none
 
 FloatArray = NDArray[np.float64]
 
@@ -190,7 +190,7 @@ class JointTeleoperation:
         interface holds the one it had when the hold began)."""
         self.pid.reset()
         if self.status != HOLD or self._held_position is None:
-            self._held_position = _finite_or_none(slave_position, self.n_slave)
+            self._held_position = finite_or_none(slave_position, self.n_slave)
         self.status, self.reason = HOLD, reason
         if self.settings.command_interface == "position":
             command = None if self._held_position is None else self._held_position.copy()
@@ -246,10 +246,3 @@ class JointTeleoperation:
         return TeleopOutput(output, master_effort, coupled.force, reference, TRACK, "",
                             saturated or coupled.saturated)
 
-
-def _finite_or_none(values: ArrayLike | None, size: int) -> FloatArray | None:
-    """``values`` as a float copy (size,) if it is one and finite, else None."""
-    if values is None:
-        return None
-    array = np.array(values, dtype=np.float64)
-    return array if array.shape == (size,) and np.isfinite(array).all() else None

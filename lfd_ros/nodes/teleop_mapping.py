@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -50,9 +51,14 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
+from lfd_ros.control.assistance_control import (
+    AssistanceControl,
+    AssistanceOutput,
+    check_model,
+)
 from lfd_ros.control.pose_teleoperation import PoseInputs, PoseOutput, PoseTeleoperation
 from lfd_ros.control.teleoperation import (
     HOLD,
@@ -62,10 +68,18 @@ from lfd_ros.control.teleoperation import (
     TeleopSettings,
 )
 from lfd_ros.data import conversions as conv
+from lfd_ros.models.assistance import AssistanceModel
+from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes.parameters import current_values, declare
-from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
+from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
 from lfd_ros.nodes.teleop_inputs import JointStateInput, PoseInput
-from lfd_ros.nodes.teleop_parameters import SPECS, settings_from, validate
+from lfd_ros.nodes.teleop_parameters import (
+    SPECS,
+    assistance_settings_from,
+    load_assistance,
+    settings_from,
+    validate,
+)
 from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder
 
 FloatArray = NDArray[np.float64]
@@ -92,7 +106,10 @@ class TeleopMappingNode(Node):
         self.enabled = bool(values["start_enabled"])
         self.status, self.hold_reason = HOLD, "not started"
         self.failed_ticks = self.nonfinite_count = 0
-        self.last_output: TeleopOutput | PoseOutput | None = None
+        self.last_output: TeleopOutput | PoseOutput | AssistanceOutput | None = None
+        self.assistance_model: AssistanceModel | None = None
+        self.assistance: AssistanceControl | None = None
+        self._last_tick = math.nan
         self._on_parameters_set([])
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.space = values["mapping_space"]
@@ -102,6 +119,7 @@ class TeleopMappingNode(Node):
         self._frames = values["master_frame"], values["slave_frame"]
         self._wrench: FloatArray | None = None
         self._wrench_received_at = -math.inf
+        self._slave_arrival = time.time()  # wall-clock arrival of the newest slave state
         self.recorder = DemonstrationRecorder()
         self.master: JointStateInput | PoseInput
         self.slave: JointStateInput | PoseInput
@@ -131,21 +149,89 @@ class TeleopMappingNode(Node):
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/record/start", self._on_record_start)
         self.create_service(Trigger, "~/record/stop", self._on_record_stop)
-        self.create_timer(self.period, self._tick)
+        self.create_service(Trigger, "~/assistance/start", self._on_assistance_start)
+        if values["assistance_model_topic"]:
+            self.create_subscription(String, values["assistance_model_topic"],
+                                     self._on_assistance_model, MODEL_QOS)
+        self._channel_topics = (f"{self.get_fully_qualified_name()}/reference",
+                                f"{self.get_fully_qualified_name()}/slave_force")
+        self._timer: Any = self.create_timer(self.period, self._tick)
+
+    def detach_control_timer(self) -> Callable[[], None]:
+        """Remove the control timer and return the tick, for a
+        :class:`~lfd_ros.nodes.deadline.DeadlineLoop` to call every ``self.period`` s (the
+        executable does: its ticks keep to absolute deadlines, as the generator's)."""
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        return self._tick
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
         """A new (already validated) configuration: a new control core (the PID starts
-        again from zero), unless only ``record_directory`` changed."""
+        again from zero; an assistance run keeps its phase), unless only
+        ``record_directory`` changed; a changed ``assistance_model_file`` is loaded."""
         self._values = current_values(self, SPECS)
-        if parameters and all(p.name == "record_directory" for p in parameters):
+        changed = {p.name for p in parameters}
+        if parameters and changed == {"record_directory"}:
             return
         settings = settings_from(self._values, self.period)
         self.teleoperation: JointTeleoperation | PoseTeleoperation = (
             JointTeleoperation(settings) if isinstance(settings, TeleopSettings)
             else PoseTeleoperation(settings))
+        path = self._values["assistance_model_file"]
+        if path and (not parameters or "assistance_model_file" in changed):
+            self._use_assistance(load_assistance(path, list(self._values["slave_joints"])),
+                                 f"file {path}")
+        else:
+            self._rebuild_assistance()
         if parameters:
-            self.get_logger().info("parameters changed: " + ", ".join(
-                p.name for p in parameters))
+            self.get_logger().info("parameters changed: " + ", ".join(sorted(changed)))
+
+    # ----------------------------------------------------------------- assistance
+
+    def _use_assistance(self, model: AssistanceModel, origin: str) -> None:
+        """A new (checked) assistance model: its run starts at phase 0."""
+        self.assistance_model = model
+        self.assistance = None
+        self._rebuild_assistance()
+        self.get_logger().info(f"assistance model from {origin}: {model.n_dims} joints, "
+                               f"{model.mean_duration_:.2f} s")
+
+    def _rebuild_assistance(self) -> None:
+        """The assistance core for the current parameters (the run's phase is kept)."""
+        if self.assistance_model is None or self._values["mode"] != "assistance":
+            return
+        previous = self.assistance
+        self.assistance = AssistanceControl(
+            self.assistance_model, assistance_settings_from(self._values, self.period))
+        if previous is not None and previous.model is self.assistance_model:
+            self.assistance.runner = previous.runner
+
+    def _on_assistance_model(self, msg: String) -> None:
+        """A model on ``assistance_model_topic``: used if it is an assistance model for the
+        slave's joints, else refused with a log line (the last good model stays)."""
+        try:
+            model = check_model(model_from_json(msg.data, "assistance_model_topic"),
+                                list(self._values["slave_joints"]))
+        except ValueError as err:
+            self.get_logger().error(f"assistance model refused: {err}")
+            return
+        self._use_assistance(model, self._values["assistance_model_topic"])
+
+    def _on_assistance_start(self, request: Trigger.Request, response: Trigger.Response
+                             ) -> Trigger.Response:
+        if self._values["mode"] != "assistance" or self.assistance_model is None:
+            response.success = False
+            response.message = ("not in mode assistance" if self._values["mode"] != "assistance"
+                                else "no assistance model yet")
+            return response
+        if self.assistance is None:
+            self._rebuild_assistance()
+        assert self.assistance is not None
+        self.assistance.restart()
+        self.get_logger().info("assistance run started at phase 0")
+        response.success, response.message = True, "assistance run started at phase 0"
+        return response
 
     # ----------------------------------------------------------------- inputs
 
@@ -155,7 +241,8 @@ class TeleopMappingNode(Node):
 
     def _on_slave(self, msg: Any) -> None:
         self.slave.take(msg)
-        self._record_state(self._topics["slave_state_topic"], msg)
+        self._slave_arrival = time.time()
+        self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         force, torque = msg.wrench.force, msg.wrench.torque
@@ -165,17 +252,17 @@ class TeleopMappingNode(Node):
             self.recorder.wrench(self._topics["contact_wrench_topic"], time.time(),
                                  msg.header.frame_id, self._wrench[:3], self._wrench[3:])
 
-    def _record_state(self, topic: str, msg: Any) -> None:
+    def _record_state(self, topic: str, msg: Any, arrival: float | None = None) -> None:
         if not self.recorder.recording:
             return
+        stamp = time.time() if arrival is None else arrival
         if isinstance(msg, PoseStamped):
-            self.recorder.pose(topic, time.time(), msg.header.frame_id,
+            self.recorder.pose(topic, stamp, msg.header.frame_id,
                                conv.pose_to_array(msg.pose))
             return
         velocity = msg.velocity if len(msg.velocity) == len(msg.name) else None
         effort = msg.effort if len(msg.effort) == len(msg.name) else None
-        self.recorder.joint_state(topic, time.time(), msg.name, msg.position, velocity,
-                                  effort)
+        self.recorder.joint_state(topic, stamp, msg.name, msg.position, velocity, effort)
 
     # ----------------------------------------------------------------- services
 
@@ -271,7 +358,13 @@ class TeleopMappingNode(Node):
             self._publish_zero(f"{type(err).__name__}: {err}")
 
     def _control_tick(self) -> None:
-        inputs = self._inputs(time.monotonic())
+        now = time.monotonic()
+        dt = 0.0 if math.isnan(self._last_tick) else now - self._last_tick
+        self._last_tick = now
+        if self._values["mode"] == "assistance":
+            self._assistance_tick(now, dt)
+            return
+        inputs = self._inputs(now)
         problem = self.master.problem or self.slave.problem
         if problem and self.enabled:
             output = self.teleoperation.hold(problem, self._slave_measurement())
@@ -280,7 +373,48 @@ class TeleopMappingNode(Node):
         self._report(output)
         self._publish(output)
 
-    def _report(self, output: TeleopOutput | PoseOutput) -> None:
+    def _assistance_tick(self, now: float, dt: float) -> None:
+        """Mode assistance: the slave alone, the master's force zero."""
+        slave = self.slave
+        assert isinstance(slave, JointStateInput)  # validate(): assistance needs joints
+        if self.assistance is None:
+            output = self._assistance_hold("no assistance model (assistance_model_file or "
+                                           "assistance_model_topic)")
+        elif slave.problem and self.enabled:
+            output = self.assistance.hold(slave.problem, slave.position)
+        else:
+            output = self.assistance.tick(slave.position, slave.velocity, slave.age(now), dt,
+                                          self.enabled)
+        self._report(output)
+        self._publish_assistance(output)
+
+    def _assistance_hold(self, reason: str) -> AssistanceOutput:
+        """Holding without an assistance core: the teleoperation's hold (same commands)."""
+        held = self.teleoperation.hold(reason, self._slave_measurement())
+        return AssistanceOutput(held.command, held.slave_force, None, 0.0, held.status,
+                                reason, False)
+
+    def _publish_assistance(self, output: AssistanceOutput) -> None:
+        if output.command is not None:
+            self._command.publish(Float64MultiArray(data=conv.float64_sequence(output.command)))
+        master_size = len(self._values["master_joints"])
+        self._feedback.publish(Float64MultiArray(data=conv.float64_sequence(
+            np.zeros(master_size))))
+        if self.recorder.recording and output.reference is not None:
+            self._record_channels(output.reference, output.force)
+
+    def _record_channels(self, reference: FloatArray, force: FloatArray) -> None:
+        """The reference and the force on the slave, slave joint order (the assistance
+        model's ``reference`` and ``force`` channels), stamped with the arrival time of
+        the slave state this tick used, so each pairs with the state it was computed from
+        (the reader averages the samples of ticks that used one state)."""
+        stamp = self._slave_arrival
+        reference_topic, force_topic = self._channel_topics
+        self.recorder.joint_state(reference_topic, stamp, self._values["slave_joints"],
+                                  reference)
+        self.recorder.effort(force_topic, stamp, force)
+
+    def _report(self, output: TeleopOutput | PoseOutput | AssistanceOutput) -> None:
         """Log each change between tracking and holding, with the reason."""
         nonfinite = "NaN or inf" in output.reason  # check_vector's wording
         if nonfinite:
@@ -290,7 +424,9 @@ class TeleopMappingNode(Node):
             if output.status == HOLD:
                 self.get_logger().warning(f"{output.reason}: the slave holds, force zero")
             else:
-                self.get_logger().info("tracking the master")
+                self.get_logger().info("assisting along the learned reference"
+                                       if self._values["mode"] == "assistance"
+                                       else "tracking the master")
         elif nonfinite:
             self.get_logger().error(f"{output.reason}: commanding zero",
                                     throttle_duration_sec=1.0)
@@ -308,6 +444,16 @@ class TeleopMappingNode(Node):
         if self.recorder.recording:
             self.recorder.effort(self._topics["master_effort_topic"], time.time(),
                                  output.master_effort)
+            if output.reference is not None:
+                self._record_channels(output.reference, self._slave_force(output))
+
+    def _slave_force(self, output: TeleopOutput) -> FloatArray:
+        """The force the coupling put on the slave: the effort command (effort interface),
+        else the virtual coupling ``K (q_ref − q_s) + D q̇_ref`` (the master's, negated)."""
+        if self.teleoperation.settings.command_interface == "effort" \
+                and output.command is not None:
+            return output.command
+        return -output.slave_force
 
     def _publish_pose(self, output: PoseOutput) -> None:
         stamp = self.get_clock().now().to_msg()
@@ -335,6 +481,11 @@ class TeleopMappingNode(Node):
     def _publish_zero(self, reason: str) -> None:
         """The holding output (never NaN, never raises)."""
         try:
+            if self._values["mode"] == "assistance":
+                self._publish_assistance(
+                    self.assistance.hold(reason, self._slave_measurement())
+                    if self.assistance is not None else self._assistance_hold(reason))
+                return
             self._publish(self.teleoperation.hold(reason, self._slave_measurement()))
         except Exception as err:  # a zero that cannot be sent must not end the node
             self.get_logger().error(f"could not publish zero: {type(err).__name__}: {err}",
@@ -345,4 +496,4 @@ def main(args: list[str] | None = None) -> None:
     """Executable ``teleop_mapping``."""
     from lfd_ros.nodes.runner import run
 
-    run(TeleopMappingNode, args)
+    run(TeleopMappingNode, args, deadline_tick=True)

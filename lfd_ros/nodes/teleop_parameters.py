@@ -16,17 +16,22 @@ from typing import Any
 
 from rclpy.parameter import Parameter
 
+from lfd_ros.control.assistance_control import AssistanceSettings, check_model
 from lfd_ros.control.coupling import CouplingSettings, ForceCoupling
 from lfd_ros.control.mapping import ORIENTATION_MODES, JointMapping, PoseMapping
 from lfd_ros.control.pid import PIDGains
 from lfd_ros.control.pose_teleoperation import PoseTeleoperation, PoseTeleopSettings
 from lfd_ros.control.teleoperation import COMMAND_INTERFACES, JointTeleoperation, TeleopSettings
+from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.inputs import check_limit
+from lfd_ros.models.serialization import load_model
 from lfd_ros.nodes.parameters import Spec, in_range, one_of
 
-__all__ = ["MAPPING_SPACES", "SPECS", "settings_from", "validate"]
+__all__ = ["MAPPING_SPACES", "MODES", "SPECS", "assistance_settings_from", "load_assistance",
+           "settings_from", "validate"]
 
 MAPPING_SPACES = ("joint", "pose")
+MODES = ("teleoperation", "assistance")
 
 STRINGS = Parameter.Type.STRING_ARRAY
 DOUBLES = Parameter.Type.DOUBLE_ARRAY
@@ -124,6 +129,17 @@ SPECS = (
     Spec("start_enabled", False, "enabled at start (else ~/enable is needed: a dead-man)",
          read_only=True),
     Spec("record_directory", "demonstrations", "folder of the bags ~/record/start writes"),
+    Spec("mode", "teleoperation", "teleoperation (the slave follows the master) | assistance "
+         "(the slave alone gives the learned assistance; joint space)",
+         check=one_of(*MODES)),
+    Spec("assistance_model_file", "", "assistance model JSON loaded at start and when set "
+         "('' = none)"),
+    Spec("assistance_model_topic", "/learner/model", "std_msgs/String model JSON (the "
+         "learner's ~/model); other model types are refused ('' = none)", read_only=True),
+    Spec("assistance_gain", 1.0, "assistance: g in [0, 1], the share of the learned help "
+         "(0 = none; fade it as the user improves)", check=in_range(0.0, 1.0)),
+    Spec("admittance_damping", [20.0], "assistance, velocity and position interfaces: the "
+         "damper the slave yields like, N m s/rad per slave joint, > 0", list_type=DOUBLES),
 )
 
 
@@ -298,6 +314,46 @@ def joint_settings_from(values: dict[str, Any], period: float) -> TeleopSettings
     return settings
 
 
+def assistance_settings_from(values: dict[str, Any], period: float) -> AssistanceSettings:
+    """The assistance mode's settings: ``assistance_gain``, the command interface and its
+    limit (``max_effort`` or ``max_velocity``), ``admittance_damping``, the slave limits;
+    ValueError naming the parameter."""
+    slave = _names(values, "slave_joints")
+    for name in ("admittance_damping", "max_velocity", "max_effort", "slave_lower",
+                 "slave_upper"):
+        _sized(values, name, len(slave), "slave_joints")
+    lower, upper = values["slave_lower"], values["slave_upper"]
+    return AssistanceSettings(
+        command_interface=values["command_interface"],
+        assistance_gain=float(values["assistance_gain"]),
+        max_force=_limit(values, "max_effort"),
+        admittance_damping=_per_joint(values, "admittance_damping", 20.0),
+        max_velocity=_limit(values, "max_velocity"),
+        lower=None if not lower else _broadcast(lower, len(slave)),
+        upper=None if not upper else _broadcast(upper, len(slave)),
+        period=period, state_timeout=float(values["state_timeout"]))
+
+
+def _broadcast(entries: list[float], size: int) -> list[float]:
+    return [float(v) for v in entries] * (size if len(entries) == 1 else 1)
+
+
+def load_assistance(path: str, slave_joints: list[str]) -> AssistanceModel:
+    """The assistance model in the JSON file ``path``, checked against the slave's joints;
+    ValueError naming the file and what is wrong."""
+    try:
+        return check_model(load_model(path), slave_joints)
+    except (OSError, ValueError) as err:
+        raise ValueError(f"assistance_model_file: {err}") from err
+
+
 def validate(values: dict[str, Any]) -> None:
     """Refuse a configuration the core would not build (the reason names the field)."""
-    settings_from(values, 1.0 / float(values["rate_hz"]))
+    period = 1.0 / float(values["rate_hz"])
+    settings_from(values, period)
+    if values["mode"] == "assistance":
+        if values["mapping_space"] != "joint":
+            raise ValueError("mode assistance needs mapping_space joint")
+        assistance_settings_from(values, period)
+    if values["assistance_model_file"]:
+        load_assistance(values["assistance_model_file"], list(values["slave_joints"]))
