@@ -56,6 +56,7 @@ setup(
             "generator = lfd_ros.nodes.generator:main",
             "sim_robot = lfd_ros.nodes.sim_robot:main",
             "teleop_mapping = lfd_ros.nodes.teleop_mapping:main",
+            "scripted_human = lfd_ros.nodes.scripted_human:main",
         ],
     },
 )
