@@ -58,3 +58,10 @@ teleop_mapping:
     master_wrench_topic: /master/wrench_command   # WrenchStamped force feedback (Geomagic Touch / Phantom convention)
     start_enabled: false                    # a dead-man: ~/enable to start
     record_directory: demonstrations        # ~/record/start writes its bags here
+    # Robotic assistance (joint space): the slave alone gives the learned assistance
+    # F = g [K(phase) (q_ref - q) + D(phase) (dq_ref - dq)], as effort or admittance velocity.
+    mode: teleoperation                     # teleoperation (the slave follows the master) | assistance
+    assistance_model_file: ""               # assistance model JSON, loaded at start and when set ("" = none)
+    assistance_model_topic: /learner/model  # std_msgs/String model JSON (the learner's ~/model); other model types are refused ("" = none)
+    assistance_gain: 1.0                    # g in [0, 1]: the share of the learned help (0 = none; fade it as the user improves)
+    admittance_damping: [20.0]              # velocity / position interfaces: N m s/rad per slave joint, > 0

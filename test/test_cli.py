@@ -55,7 +55,7 @@ def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     # Progress while the nodes (separate processes) fit and move.
     assert "  fitting SEDS on planar_c_shape …" in out and "  fitting DMP on arm_7dof …" in out
     assert out.count("  started sim_robot (pid ") == 2
-    assert out.count("  model received after ") == 2
+    assert out.count("  model received after ") == 3  # the tele-cooperative one too
     assert "  moving: distance to the target " in out
     assert out.count("  reached in ") == 2
     rows = {line.split()[0]: line.split() for line in out.splitlines()
@@ -78,6 +78,16 @@ def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     assert png.startswith(b"\x89PNG") and len(png) > 20_000
     learner_log = (tmp_path / "demo_logs" / "planar_seds" / "learner.log").read_text()
     assert "fitted and published" in learner_log
+    # The tele-cooperative scenario: demonstrations recorded through the master/slave
+    # pair, the assistance fitted by the learner, the child closer with it than alone.
+    assert out.count("  demonstration ") == 3 and "AssistanceModel" in out
+    summary = out[out.index("tele_coop: the child's distance"):].splitlines()
+    alone = float(summary[1].split()[3])  # "  alone (gain 0)   mean / max"
+    assisted = float(summary[3].split()[3])
+    assert summary[1].startswith("  alone (gain 0)") and "assisted, gain 1" in summary[3]
+    assert assisted < alone
+    bags_written = sorted((tmp_path / "demo_logs" / "tele_coop" / "demonstrations").iterdir())
+    assert len(bags_written) == 3
 
 
 def test_demo_reports_a_node_that_exits_early_with_its_last_lines(

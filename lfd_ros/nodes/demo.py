@@ -18,6 +18,10 @@ demonstrations, the robot's path and the SEDS vector field.
    commands (as MoveIt Servo would be).
 2. ``arm_dmp``: a DMP on the 7-joint arm motions, a joint robot driven by a ros2_control
    style Float64MultiArray velocity command.
+3. ``tele_coop``: tele-cooperative demonstrations through a 3-joint master and a 2-joint
+   slave with a scripted therapist and child, the assistance learned from them, then given
+   by the slave alone; it prints how much closer to the motion the child moves with
+   assistance than without (:mod:`lfd_ros.nodes.demo_teleop`).
 
 Every wait has a timeout; a node that exits early is reported with its last lines; the
 nodes are stopped (SIGINT, SIGKILL after a grace period) whatever happens, Ctrl-C included.
@@ -53,6 +57,8 @@ from lfd_ros.evaluation.plotting import plot_planar
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes import learner
+from lfd_ros.nodes.demo_teleop import NAME as TELEOP_NAME
+from lfd_ros.nodes.demo_teleop import TeleopOutcome, format_teleop_summary, run_teleop_scenario
 from lfd_ros.nodes.domain import unique_domain_id
 from lfd_ros.nodes.launch import NodeProcess, stop_all
 from lfd_ros.nodes.qos import MODEL_QOS
@@ -423,18 +429,26 @@ def _environment(defaults: Mapping[str, str]) -> Iterator[None]:
             os.environ.pop(name, None)
 
 
+@contextlib.contextmanager
+def _ros_domain() -> Iterator[tuple[int, dict[str, str]]]:
+    """A ROS domain of the scenario's own and the nodes' environment (:data:`ROS_DEFAULTS`
+    where the user set nothing else)."""
+    defaults = dict(ROS_DEFAULTS)
+    if "ROS_LOCALHOST_ONLY" in os.environ:  # the user chose the older setting
+        del defaults["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    with unique_domain_id() as domain_id, _environment(defaults):
+        yield domain_id, {
+            **os.environ, "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1",
+            "RCUTILS_COLORIZED_OUTPUT": os.environ.get("RCUTILS_COLORIZED_OUTPUT", "0")}
+
+
 def run_scenario(scenario: Scenario, logs: Path, timeouts: Timeouts | None = None) -> Outcome:
     """Run one scenario: its nodes as processes (their output in ``logs/<node>.log``), this
     process observing, until the goal, a failure or a timeout; the nodes are stopped in
     any case. Returns what was measured (``reached`` False and ``failure`` on failure)."""
     timeouts = timeouts or Timeouts()
     _say(f"{scenario.name}: {scenario.description}")
-    defaults = dict(ROS_DEFAULTS)
-    if "ROS_LOCALHOST_ONLY" in os.environ:  # the user chose the older setting
-        del defaults["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-    with unique_domain_id() as domain_id, _environment(defaults):
-        env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1",
-               "RCUTILS_COLORIZED_OUTPUT": os.environ.get("RCUTILS_COLORIZED_OUTPUT", "0")}
+    with _ros_domain() as (domain_id, env):
         observer = Observer(scenario, domain_id)  # first: it hears every node from the start
         nodes: dict[str, NodeProcess] = {}
         try:
@@ -456,6 +470,17 @@ def run_scenario(scenario: Scenario, logs: Path, timeouts: Timeouts | None = Non
                     _say(f"  {note}")
         finally:
             observer.close()
+
+
+def run_teleop(logs: Path, timeouts: Timeouts | None = None) -> TeleopOutcome:
+    """The tele-cooperative scenario (:mod:`lfd_ros.nodes.demo_teleop`) in a domain of its
+    own."""
+    timeouts = timeouts or Timeouts()
+    _say(f"{TELEOP_NAME}: tele-cooperative demonstrations (3-joint master, 2-joint slave), "
+         "the assistance learned, then given to the child alone")
+    with _ros_domain() as (domain_id, env):
+        return run_teleop_scenario(logs, env, domain_id, _say, timeouts.fit,
+                                   timeouts.stop_grace)
 
 
 def write_recording(path: Path, outcomes: list[Outcome]) -> Path:
@@ -508,12 +533,14 @@ def format_summary(outcomes: list[Outcome]) -> str:
     return "\n".join(lines)
 
 
-def run_demo(output: Path, timeouts: Timeouts | None = None) -> list[Outcome]:
+def run_demo(output: Path, timeouts: Timeouts | None = None
+             ) -> list[Outcome | TeleopOutcome]:
     """Run every scenario, write ``output/demo_run`` (bag) and ``output/demo_planar.png``,
     print the summary; returns the outcomes."""
     cases = scenarios(bundled_bags_dir())
     outcomes = [run_scenario(case, output / "demo_logs" / case.name, timeouts)
                 for case in cases]
+    teleop = run_teleop(output / "demo_logs" / TELEOP_NAME, timeouts)
     bag = write_recording(output / "demo_run", outcomes)
     planar = outcomes[0]
     figure = "not drawn: no model and path of planar_seds"
@@ -528,8 +555,9 @@ def run_demo(output: Path, timeouts: Timeouts | None = None) -> list[Outcome]:
     _say("")
     _say(format_summary(outcomes))
     _say("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp")
-    for outcome in outcomes:
-        if outcome.failure:
-            _say(f"{outcome.name}: {outcome.failure}")
+    _say("\n" + format_teleop_summary(teleop))
+    for result in [*outcomes, teleop]:
+        if result.failure:
+            _say(f"{result.name}: {result.failure}")
     _say(f"recorded run: {bag}\nfigure: {figure}\nnode logs: {output / 'demo_logs'}")
-    return outcomes
+    return [*outcomes, teleop]

@@ -75,17 +75,21 @@ class NodeProcess:
         package, never from a folder named ``lfd_ros`` below the caller's working directory.
     env : mapping of str to str
         The child's environment.
+    name : str, optional
+        The node's name (``-r __node:=name``), for two of one executable side by side
+        (default: the executable's own); :attr:`node` is this name.
     """
 
     def __init__(self, node: str, parameters: Mapping[str, Any], log_path: Path,
-                 env: Mapping[str, str]) -> None:
+                 env: Mapping[str, str], name: str | None = None) -> None:
         if node not in NODES:
             raise ValueError(f"unknown node {node!r}; nodes: {', '.join(NODES)}")
-        self.node = node
+        self.node = name or node
         self.log_path = log_path
         log_path.parent.mkdir(parents=True, exist_ok=True)
+        rename = [] if name is None else ["-r", f"__node:={name}"]
         self.command = [sys.executable, "-m", __name__, "--stop-with", str(os.getpid()), node,
-                        *parameter_arguments(parameters)]
+                        *parameter_arguments(parameters), *rename]
         self._log: IO[bytes] = log_path.open("wb")
         try:
             # A session of its own: Ctrl-C in the terminal reaches only the parent, which
