@@ -36,13 +36,14 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -57,12 +58,13 @@ from lfd_ros.evaluation.plotting import plot_planar
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes import learner
-from lfd_ros.nodes.demo_teleop import NAME as TELEOP_NAME
-from lfd_ros.nodes.demo_teleop import TeleopOutcome, format_teleop_summary, run_teleop_scenario
 from lfd_ros.nodes.domain import unique_domain_id
 from lfd_ros.nodes.launch import NodeProcess, stop_all
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import FitConfig, read
+
+if TYPE_CHECKING:
+    from lfd_ros.nodes.demo_teleop import TeleopOutcome
 
 PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every C stroke
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
@@ -182,6 +184,24 @@ class ScenarioFailedError(Exception):
     """A scenario cannot go on; the message says why (with a node's last lines)."""
 
 
+def observer_node(name: str, domain_id: int
+                  ) -> tuple[rclpy.Context, Node, SingleThreadedExecutor]:
+    """A node ``name`` (no parameter services) in a context of its own on ``domain_id``,
+    and an executor spinning it; rclpy installs no signal handlers (the demo stops its
+    nodes itself on Ctrl-C)."""
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node(name, context=context, start_parameter_services=False)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+    except BaseException:
+        rclpy.try_shutdown(context=context)
+        raise
+    return context, node, executor
+
+
 class Observer:
     """The demo's one ROS node, in a context of its own on ``domain_id``.
 
@@ -191,17 +211,7 @@ class Observer:
     """
 
     def __init__(self, scenario: Scenario, domain_id: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            self.node = rclpy.create_node("lfd_demo_observer", context=self.context,
-                                          start_parameter_services=False)
-            self.executor = SingleThreadedExecutor(context=self.context)
-            self.executor.add_node(self.node)
-        except BaseException:
-            rclpy.try_shutdown(context=self.context)
-            raise
+        self.context, self.node, self.executor = observer_node("lfd_demo_observer", domain_id)
         self.recorded: dict[str, list[tuple[float, Any]]] = {}
         for topic, kind in (scenario.state, scenario.command):
             samples: list[tuple[float, Any]] = []
@@ -475,8 +485,10 @@ def run_scenario(scenario: Scenario, logs: Path, timeouts: Timeouts | None = Non
 def run_teleop(logs: Path, timeouts: Timeouts | None = None) -> TeleopOutcome:
     """The tele-cooperative scenario (:mod:`lfd_ros.nodes.demo_teleop`) in a domain of its
     own."""
+    from lfd_ros.nodes.demo_teleop import NAME, run_teleop_scenario
+
     timeouts = timeouts or Timeouts()
-    _say(f"{TELEOP_NAME}: tele-cooperative demonstrations (3-joint master, 2-joint slave), "
+    _say(f"{NAME}: tele-cooperative demonstrations (3-joint master, 2-joint slave), "
          "the assistance learned, then given to the child alone")
     with _ros_domain() as (domain_id, env):
         return run_teleop_scenario(logs, env, domain_id, _say, timeouts.fit,
@@ -540,6 +552,9 @@ def run_demo(output: Path, timeouts: Timeouts | None = None
     cases = scenarios(bundled_bags_dir())
     outcomes = [run_scenario(case, output / "demo_logs" / case.name, timeouts)
                 for case in cases]
+    from lfd_ros.nodes.demo_teleop import NAME as TELEOP_NAME
+    from lfd_ros.nodes.demo_teleop import format_teleop_summary
+
     teleop = run_teleop(output / "demo_logs" / TELEOP_NAME, timeouts)
     bag = write_recording(output / "demo_run", outcomes)
     planar = outcomes[0]

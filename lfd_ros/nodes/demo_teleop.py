@@ -35,9 +35,7 @@ from typing import Any
 import numpy as np
 import rclpy
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -45,6 +43,7 @@ from std_srvs.srv import Trigger
 from lfd_ros.errors import LfdError
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.serialization import model_from_json
+from lfd_ros.nodes.demo import observer_node
 from lfd_ros.nodes.launch import NodeProcess, stop_all
 from lfd_ros.nodes.qos import MODEL_QOS
 
@@ -163,17 +162,7 @@ class _Session:
 
     def __init__(self, domain_id: int, children: Sequence[NodeProcess]) -> None:
         self.children = list(children)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        try:
-            self.node = rclpy.create_node("lfd_demo_teleop", context=self.context,
-                                          start_parameter_services=False)
-            self.executor = SingleThreadedExecutor(context=self.context)
-            self.executor.add_node(self.node)
-        except BaseException:
-            rclpy.try_shutdown(context=self.context)
-            raise
+        self.context, self.node, self.executor = observer_node("lfd_demo_teleop", domain_id)
         self.slave: np.ndarray | None = None
         self.master_seen = False
         self.distances: list[float] | None = None
