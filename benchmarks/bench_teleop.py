@@ -46,14 +46,14 @@ nodes' runner sets it); their logs go to a temporary folder. Medians over the re
    :class:`~lfd_ros.models.assistance.AssistanceModel` fitted to them; then the child alone
    (new seeds) on the same slave, toward the task's true reference (the mean demonstration:
    amplitude 1, duration 4.3 s), with the learned assistance
-   ``F = sat(g·[K(φ)(x_ref(φ) − x) + D(φ)(ẋ_ref(φ) − ẋ)])``, φ = t / ``mean_duration_``
-   clipped to 1 (:func:`lfd_ros.control.impedance.impedance_force`, ‖F‖ ≤ 20 N) for
-   g ∈ {0, 0.25, 0.5, 1}. Reported: the child's mean and max distance to the true
-   reference over the motion (median over the child seeds) and the ratio to g = 0 (the
-   unassisted peer); the largest g once more through the core
-   :class:`lfd_ros.control.assistance_control.AssistanceControl` (effort interface, where
-   the tree has it: a cross-check of the direct formula); and, for scale, the
-   demonstrations' own slave error (the therapist's coupling with the true gains).
+   ``F = sat(g·[K(φ)(x_ref(φ) − x) + D(φ)(ẋ_ref(φ) − ẋ)])``, φ advancing with the ticks
+   at the demonstrated pace (the core
+   :class:`lfd_ros.control.assistance_control.AssistanceControl`, effort interface, what
+   teleop_mapping's assistance mode runs; |F_i| ≤ 20 N) for g ∈ {0, 0.25, 0.5, 1}.
+   Reported: the child's mean and max distance to the true reference over the motion
+   (median over the child seeds) and the ratio to g = 0 (the unassisted peer); and, for
+   scale, the demonstrations' own slave error (the therapist's coupling with the true
+   gains).
 
 Parts 1 and 2 run the real node processes (not the core); the machine's few shared cores
 (``os.cpu_count()`` is printed) carry the node, the simulator and this process at once.
@@ -84,7 +84,10 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from lfd_ros.control.impedance import ImpedanceSettings, impedance_force  # noqa: E402
+from lfd_ros.control.assistance_control import (  # noqa: E402
+    AssistanceControl,
+    AssistanceSettings,
+)
 from lfd_ros.control.mass_damper import MassDamper, MassDamperSettings  # noqa: E402
 from lfd_ros.control.scripted_human import ChildSettings, ScriptedChild  # noqa: E402
 from lfd_ros.control.teleoperation import JointTeleoperation, TeleopInputs  # noqa: E402
@@ -498,29 +501,10 @@ def demonstration(seed: int) -> tuple[np.ndarray, ...]:
 def assisted_run(model: AssistanceModel, gain: float, seed: int,
                  max_force: float = 20.0) -> np.ndarray:
     """The child (``seed``) alone on the slave toward the true reference, with the learned
-    assistance at ``gain``; the distance to the true reference per step (T,)."""
-    times, reference, _ = reach(TASK_DURATION, 1.0)
-    settings = ImpedanceSettings(assistance_gain=gain, max_force=max_force)
-    arm = MassDamper(ARM, reference[0])
-    hand = child(seed)
-    distance = np.empty(len(times))
-    for k, t in enumerate(times):
-        position, velocity = arm.state
-        distance[k] = float(np.linalg.norm(position - reference[k]))
-        learned = model.assistance_at(min(t / model.mean_duration_, 1.0))
-        force = impedance_force(settings, learned.reference, learned.reference_velocity,
-                                position, velocity, learned.stiffness, learned.damping).force
-        arm.step(hand.effort(t, reference[k], position, velocity) + force, None, DT)
-    return distance
-
-
-def control_run(model: AssistanceModel, gain: float, seed: int,
-                max_force: float = 20.0) -> np.ndarray:
-    """As :func:`assisted_run`, the force from the core
-    :class:`lfd_ros.control.assistance_control.AssistanceControl` (effort interface; its
-    phase advanced by the ticks' dt, its ``max_force`` per axis)."""
-    from lfd_ros.control.assistance_control import AssistanceControl, AssistanceSettings
-
+    assistance at ``gain`` from the core
+    :class:`lfd_ros.control.assistance_control.AssistanceControl` (effort interface, what
+    teleop_mapping's assistance mode runs; its phase advanced by the ticks' dt); the
+    distance to the true reference per step (T,)."""
     control = AssistanceControl(model, AssistanceSettings(
         command_interface="effort", assistance_gain=gain, max_force=max_force, period=DT))
     times, reference, _ = reach(TASK_DURATION, 1.0)
@@ -543,13 +527,7 @@ def measure_assistance(gains: list[float], seeds: list[int]) -> dict[str, Any]:
         [d[3] for d in demos])
     fitted = time.perf_counter() - started
     runs = {gain: [assisted_run(model, gain, seed) for seed in seeds] for gain in gains}
-    try:  # the core class, where this tree has it (a cross-check of the direct formula)
-        control: list[np.ndarray] | str = [control_run(model, max(gains), seed)
-                                           for seed in seeds]
-    except (ImportError, TypeError, AttributeError, ValueError) as err:
-        control = f"{type(err).__name__}: {err}"
-    return {"runs": runs, "demos": [d[4] for d in demos], "fit_s": fitted,
-            "model": model, "control": control, "control_gain": max(gains)}
+    return {"runs": runs, "demos": [d[4] for d in demos], "fit_s": fitted, "model": model}
 
 
 def report_assistance(result: dict[str, Any], seeds: list[int]) -> None:
@@ -559,7 +537,7 @@ def report_assistance(result: dict[str, Any], seeds: list[int]) -> None:
           f"scripted child alone on a 2 kg / 8 N s/m slave toward the true reference (0.3 m "
           f"reach, {TASK_DURATION} s), learned assistance (AssistanceModel, 4 demonstrations, "
           f"fit {result['fit_s']:.2f} s, mean_duration_ {model.mean_duration_:.2f} s), "
-          f"‖F‖ ≤ 20 N; child seeds {seeds}, medians\n")
+          f"|F_i| ≤ 20 N (AssistanceControl); child seeds {seeds}, medians\n")
     print(f"{'gain g':>7} {'mean mm':>9} {'max mm':>9} {'mean / g=0':>11} {'max / g=0':>10}")
     base = runs[0.0] if 0.0 in runs else runs[min(runs)]
     base_mean = median([float(d.mean()) for d in base])
@@ -569,15 +547,6 @@ def report_assistance(result: dict[str, Any], seeds: list[int]) -> None:
         worst = median([float(d.max()) for d in distances])
         print(f"{gain:7.2f} {mean * 1e3:9.2f} {worst * 1e3:9.2f} {mean / base_mean:11.2f} "
               f"{worst / base_max:10.2f}")
-    control = result["control"]
-    if isinstance(control, str):
-        print(f"  (AssistanceControl cross-check skipped: {control})")
-    else:
-        mean = median([float(d.mean()) for d in control])
-        worst = median([float(d.max()) for d in control])
-        print(f"{result['control_gain']:7.2f} {mean * 1e3:9.2f} {worst * 1e3:9.2f} "
-              f"{mean / base_mean:11.2f} {worst / base_max:10.2f}   (the same through "
-              "lfd_ros.control.assistance_control.AssistanceControl, effort)")
     demo_mean = median([float(d.mean()) for d in result["demos"]])
     demo_max = median([float(d.max()) for d in result["demos"]])
     print(f"{'demos':>7} {demo_mean * 1e3:9.2f} {demo_max * 1e3:9.2f} "
