@@ -245,12 +245,15 @@ class _Session:
 
 
 def _to_start(session: _Session, sims: Sequence[str]) -> None:
-    """Reset the simulated arms to their start and wait until the slave is back."""
+    """Disable teleop_mapping (the slave holds: zero effort), reset the simulated arms to
+    their start and wait until the slave is back (``~/enable`` resumes)."""
     start = np.asarray(slave_waypoints()[0])
+    session.call("/teleop_mapping/disable")
+    session.spin_for(0.1)  # its zero effort replaces any command on the way
     for sim in sims:
         session.call(f"/{sim}/reset")
     session.wait(lambda: session.slave is not None
-                 and float(np.linalg.norm(session.slave - start)) < 1e-6,
+                 and float(np.linalg.norm(session.slave - start)) < 1e-3,
                  20.0, "the slave back at its start after the reset")
 
 
@@ -259,6 +262,7 @@ def _record_demonstrations(session: _Session, say: Callable[[str], None]) -> lis
     paths = []
     for number in range(1, N_DEMONSTRATIONS + 1):
         _to_start(session, ("master_sim", "slave_sim"))
+        session.call("/teleop_mapping/enable")
         session.spin_for(0.3)  # the PID settles on the reset arms
         path = Path(session.call("/teleop_mapping/record/start").message)
         session.call("/therapist/start")
@@ -283,6 +287,7 @@ def _assisted_runs(session: _Session, say: Callable[[str], None]
         session.set_parameters("teleop_mapping", assistance_gain=gain)
         _to_start(session, ("slave_sim",))
         session.call("/teleop_mapping/assistance/start")
+        session.call("/teleop_mapping/enable")
         session.distances = []
         session.call("/child/start")
         session.spin_for(WAYPOINT_TIMES[-1] + 0.3)

@@ -29,6 +29,25 @@ slave holds and the force is zero), ``~/stop`` (disable and command zero at once
 ``~/record/start`` / ``~/record/stop`` (:mod:`lfd_ros.nodes.teleop_recorder`: one mcap
 bag per demonstration under ``record_directory``, its path in the response).
 
+``mode: assistance`` (joint space; :class:`lfd_ros.control.assistance_control.
+AssistanceControl`): the slave alone gives the learned assistance to the user holding it,
+``F = g [K(φ) (q_ref(φ) − q) + D(φ) (q̇_ref(φ) − q̇)]`` with ``g`` = ``assistance_gain``,
+commanded as effort or (velocity, position interfaces) an admittance velocity
+``F / admittance_damping``, within ``max_effort`` / ``max_velocity``; the master's force
+is zero. The model (:class:`~lfd_ros.models.assistance.AssistanceModel`) comes from
+``assistance_model_file`` or ``assistance_model_topic`` (the learner's ``~/model``); one
+of another type or whose axes are not ``slave_joints`` is refused (at set time with the
+reason; from the topic with a log line, the last good model kept). ``~/assistance/start``
+begins a run at phase 0; the phase advances with time at the demonstrated pace, and not
+while the slave holds.
+
+While recording, each tick also writes the assistance's channels: ``~/reference``
+(``sensor_msgs/JointState``, the mapped reference in ``slave_joints``) and
+``~/slave_force`` (``std_msgs/Float64MultiArray``: the effort command, or with the
+velocity and position interfaces the virtual coupling ``K (q_ref − q_s) + D q̇_ref``),
+stamped with the arrival of the slave state the tick used, so ``lfd fit --model
+assistance`` pairs them with the slave state they were computed from.
+
 Safety: an input older than ``state_timeout`` (or none yet, or malformed, or NaN/inf) →
 the slave holds (zero velocity / zero effort / the position it had) and the force is zero,
 from the first tick after the timeout, logged once per change; no NaN or inf is ever
