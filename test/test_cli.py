@@ -46,11 +46,13 @@ def test_inspect_tf_chain(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from lfd_ros.data import bags
 
-    assert main(["demo", "--output", str(tmp_path)]) == 0
+    # A relative --output, as ./scripts/main.sh gives (the nodes run in their log folders).
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--output", "."]) == 0
     out = capsys.readouterr().out
     # Progress while the nodes (separate processes) fit and move.
     assert "  fitting SEDS on planar_c_shape …" in out and "  fitting DMP on arm_7dof …" in out

@@ -308,7 +308,8 @@ def run_teleop_scenario(logs: Path, env: dict[str, str], domain_id: int,
     """Run the scenario of the module docstring (nodes' output in ``logs/<node>.log``,
     the demonstrations under ``logs/demonstrations``); the nodes are stopped in any case."""
     outcome = TeleopOutcome(NAME)
-    record_directory = logs / "demonstrations"
+    # absolute: the nodes run in their log folder (NodeProcess), this process elsewhere
+    record_directory = (logs / "demonstrations").resolve()
     nodes: dict[str, NodeProcess] = {}
     session: _Session | None = None
     try:
