@@ -440,7 +440,9 @@ class TeleopMappingNode(Node):
             self.nonfinite_count += 1
         if output.status != self.status or (output.status == HOLD
                                             and output.reason != self.hold_reason):
-            if output.status == HOLD:
+            if output.status == HOLD and output.reason == "disabled":
+                pass  # ~/disable said so already
+            elif output.status == HOLD:
                 self.get_logger().warning(f"{output.reason}: the slave holds, force zero")
             else:
                 self.get_logger().info("assisting along the learned reference"
