@@ -1,4 +1,5 @@
-"""The ``lfd`` command line: ``lfd inspect``, ``lfd fit``, ``lfd generate-bags``, ``lfd demo``.
+"""The ``lfd`` command line: ``lfd inspect``, ``lfd fit``, ``lfd evaluate``,
+``lfd generate-bags``, ``lfd demo``.
 
 Bad input prints one line ``lfd: error: …`` naming the file, topic or parameter, and
 exits with status 2; no traceback.
@@ -11,6 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +20,9 @@ from lfd_ros.data import bags
 from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.errors import LfdError
 from lfd_ros.models import registry
+
+if TYPE_CHECKING:
+    from lfd_ros.pipeline import FitConfig
 
 
 def _format_vector(values: np.ndarray) -> str:
@@ -73,6 +78,19 @@ def _add_reading_options(parser: argparse.ArgumentParser) -> None:
                                         f"{channel.default_topic})"))
 
 
+def _add_input_options(parser: argparse.ArgumentParser) -> None:
+    """The reading and preprocessing flags of ``lfd fit`` and ``lfd evaluate`` (one set,
+    turned into a :class:`~lfd_ros.pipeline.FitConfig` by :func:`_fit_config`)."""
+    _add_reading_options(parser)
+    group = parser.add_argument_group("preprocessing")
+    group.add_argument("--resample-hz", type=float, default=100.0,
+                       help="resample to this rate, 0 = keep (default: 100)")
+    group.add_argument("--smooth-window", type=float, default=0.1,
+                       help="Savitzky-Golay window in s, 0 = none (default: 0.1)")
+    group.add_argument("--trim-threshold", type=float, default=0.01,
+                       help="trim still ends below this speed, 0 = keep (default: 0.01)")
+
+
 def _reading_kwargs(args: argparse.Namespace) -> dict[str, object]:
     return {
         "topic": args.topic,
@@ -119,11 +137,14 @@ def _command_generate_bags(args: argparse.Namespace) -> int:
     return 0
 
 
-def _command_fit(args: argparse.Namespace) -> int:
+def _fit_config(args: argparse.Namespace, *, model: str,
+                hyperparameters: dict[str, object], output: str = "") -> FitConfig:
+    """The :class:`~lfd_ros.pipeline.FitConfig` of the reading and preprocessing flags
+    (:func:`_add_input_options`), shared by ``lfd fit`` and ``lfd evaluate``."""
     from lfd_ros.data.preprocessing import Preprocessing
-    from lfd_ros.pipeline import FitConfig, fit
+    from lfd_ros.pipeline import FitConfig
 
-    config = FitConfig(
+    return FitConfig(
         bags=tuple(args.bags),
         topic=args.topic,
         joints=tuple(args.joints) if args.joints else None,
@@ -134,15 +155,22 @@ def _command_fit(args: argparse.Namespace) -> int:
         max_gap=args.max_gap,
         marker_topic=args.marker_topic,
         channel_topics={c.name: getattr(args, c.parameter) for c in registry.shared_channels()},
-        model=args.model,
-        hyperparameters=_hyperparameters(args),
+        model=model,
+        hyperparameters=hyperparameters,
         preprocessing=Preprocessing(
             resample_hz=args.resample_hz or None,
             smooth_window_s=args.smooth_window or None,
             trim_threshold=args.trim_threshold or None,
         ),
-        output=args.output,
+        output=output,
     )
+
+
+def _command_fit(args: argparse.Namespace) -> int:
+    from lfd_ros.pipeline import fit
+
+    config = _fit_config(args, model=args.model, hyperparameters=_hyperparameters(args),
+                         output=args.output)
     result = fit(config)
     print(result.summary_text())
     if args.output:
@@ -164,7 +192,15 @@ def _add_model_options(parser: argparse.ArgumentParser) -> None:
     kinds = "; ".join(f"{m.name}: {m.description}" for m in registry.model_types())
     group.add_argument("--model", choices=registry.model_names(), default=registry.DEFAULT_MODEL,
                        help=_escape(f"model type ({kinds}) (default: {registry.DEFAULT_MODEL})"))
+    _add_hyperparameter_flags(group)
+
+
+def _add_hyperparameter_flags(group: argparse._ArgumentGroup,
+                              exclude: Sequence[str] = ()) -> None:
+    """One flag per shared registry hyperparameter (but ``exclude``), absent by default."""
     for hyperparameter in registry.shared_hyperparameters():
+        if hyperparameter.name in exclude:
+            continue
         flag = "--" + hyperparameter.name.replace("_", "-")
         help_text = _escape(f"{hyperparameter.help} (default: {hyperparameter.default})")
         if hyperparameter.kind is bool:
@@ -188,6 +224,62 @@ def _hyperparameters(args: argparse.Namespace) -> dict[str, object]:
             if hasattr(args, h.name)}
 
 
+def _command_evaluate(args: argparse.Namespace) -> int:
+    """``lfd evaluate MODEL BAG...``: the hyperparameter sweep of
+    :mod:`lfd_ros.evaluation.sweep`, its CSV, JSON and figures in ``--output``."""
+    from lfd_ros.evaluation import sweep
+    from lfd_ros.pipeline import read
+
+    spec = sweep.spec(args.model)
+    flags = {"--n-weights": args.n_weights, "--k": args.k}
+    for flag, given in flags.items():
+        if given is not None and flag != spec.flag:
+            others = ", ".join(m for m, s in sweep.SWEEPS.items() if s.flag == flag)
+            raise ValueError(f"{flag}: applies to {others}, not {args.model} (use {spec.flag})")
+    if args.init and not spec.init_choices:
+        raise ValueError(f"--init: {args.model} has no initialisation to sweep")
+    low, high = sweep.parse_range(spec.flag, flags[spec.flag] or
+                                  f"{spec.default_range[0]}:{spec.default_range[1]}",
+                                  spec.bounds())
+    points = sweep.parse_int("--points", args.points)
+    jobs = sweep.parse_int("--jobs", args.jobs) if args.jobs is not None else None
+    dtw_samples = sweep.parse_int("--dtw-samples", args.dtw_samples, minimum=2)
+    radius = sweep.parse_int("--fast-dtw-radius", args.fast_dtw_radius, minimum=0)
+    values = sweep.sweep_values(spec, low, high, points)
+    settings = sweep.settings(values, args.init or spec.inits)
+    hyperparameters = {name: value for name, value in _hyperparameters(args).items()
+                       if name not in ("n_weights", "n_components")}
+    config = _fit_config(args, model=args.model, hyperparameters=hyperparameters)
+    config.validate()
+    demos = read(config)
+    sweep_config = sweep.SweepConfig(
+        model=args.model, settings=settings, hyperparameters=hyperparameters,
+        random_state=config.random_state, dtw_samples=dtw_samples, fast_dtw_radius=radius,
+        automatic=args.automatic)
+    print(f"lfd evaluate {args.model}: {len(settings)} settings × {len(demos)} "
+          f"demonstrations ({', '.join(demos.names)}), {spec.parameter} "
+          f"{values[0]}…{values[-1]}")
+    result = sweep.run_sweep(sweep_config, demos, jobs=jobs, progress=not args.quiet)
+    output = Path(args.output or f"output/evaluate_{args.model}")
+    written = list(result.write(output))
+    from lfd_ros.evaluation.sweep_plots import plot_sweep
+
+    written += plot_sweep(result, output)
+    print(result.summary_text())
+    if spec.dynamical_system and demos.n_dims != 2:
+        print(f"vector fields: not drawn ({demos.n_dims}-D state; they need 2-D, e.g. "
+              "--dims x y)")
+    print(f"{len(result.succeeded())}/{len(settings)} settings succeeded in "
+          f"{result.wall_time_s:.1f} s with {result.jobs} job(s); peak memory "
+          f"{result.max_rss_mb['main']:.0f} MB (main), {result.max_rss_mb['workers']:.0f} MB "
+          "(largest worker)")
+    print("wrote " + ", ".join(str(path) for path in written))
+    if not result.succeeded():
+        print(f"lfd: error: every setting failed; see {written[0]}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _command_demo(args: argparse.Namespace) -> int:
     from lfd_ros.nodes.demo import run_demo
 
@@ -197,6 +289,12 @@ def _command_demo(args: argparse.Namespace) -> int:
         print("\nlfd demo: interrupted; every node stopped", file=sys.stderr, flush=True)
         return 130
     return 0 if outcomes and all(outcome.reached for outcome in outcomes) else 1
+
+
+def _sweeps() -> dict[str, object]:
+    from lfd_ros.evaluation.sweep import SWEEPS
+
+    return dict(SWEEPS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -222,17 +320,52 @@ def build_parser() -> argparse.ArgumentParser:
 
     fit = commands.add_parser("fit", help="fit a model from bags and write it as JSON")
     fit.add_argument("bags", nargs="+", help="bags (rosbag2 folders, .mcap, .db3, .bag)")
-    _add_reading_options(fit)
+    _add_input_options(fit)
     _add_model_options(fit)
-    group = fit.add_argument_group("preprocessing")
-    group.add_argument("--resample-hz", type=float, default=100.0,
-                       help="resample to this rate, 0 = keep (default: 100)")
-    group.add_argument("--smooth-window", type=float, default=0.1,
-                       help="Savitzky-Golay window in s, 0 = none (default: 0.1)")
-    group.add_argument("--trim-threshold", type=float, default=0.01,
-                       help="trim still ends below this speed, 0 = keep (default: 0.01)")
     fit.add_argument("-o", "--output", default="", help="model JSON file to write")
     fit.set_defaults(run=_command_fit)
+
+    evaluate = commands.add_parser(
+        "evaluate", help="sweep a hyperparameter (the reference paper's Figs. 1-4): "
+        "sweep.csv, sweep.json and plots",
+        description="Sweep the number of RBFs of a DMP or the number of Gaussians K of a "
+        "SEDS/GMR model: for each setting, fit on all demonstrations, reproduce from each "
+        "demonstration's start, and record DTW distance, fit and rollout time (and, for "
+        "dynamical systems, velocity RMSE, e-dot, swept error area, BIC, certificate). "
+        "Writes sweep.csv, sweep.json and PNG plots to --output. Exits 0 when at least one "
+        "setting succeeded, 1 when all failed, 2 on bad input.")
+    evaluate.add_argument("model", choices=tuple(_sweeps()),
+                          help="model type to sweep")
+    evaluate.add_argument("bags", nargs="+", help="bags (rosbag2 folders, .mcap, .db3, .bag)")
+    _add_input_options(evaluate)
+    group = evaluate.add_argument_group("sweep")
+    group.add_argument("--n-weights", metavar="LOW:HIGH",
+                       help="dmp, cartesian_dmp: range of the number of RBFs, log-spaced "
+                       "(default: 1:100000)")
+    group.add_argument("--points", default="25", metavar="N",
+                       help="number of log-spaced RBF counts (duplicates removed) "
+                       "(default: 25)")
+    group.add_argument("--k", metavar="LOW:HIGH",
+                       help="seds, gmr: range of K, every integer (default: 1:12)")
+    group.add_argument("--init", nargs="+", choices=("kmeans", "dbscan"),
+                       help="seds, gmr: EM initialisations (default: seds kmeans dbscan, "
+                       "gmr kmeans)")
+    group.add_argument("--jobs", "-j", metavar="N",
+                       help="worker processes (default: all cores; 1 = in this process)")
+    group.add_argument("--dtw-samples", default="200", metavar="N",
+                       help="thin both paths to at most N samples for the exact DTW "
+                       "(default: 200)")
+    group.add_argument("--fast-dtw-radius", default="1", metavar="R",
+                       help="radius of the FastDTW column dtw_fast (default: 1)")
+    group.add_argument("--no-automatic", dest="automatic", action="store_false",
+                       help="do not compute what the automatic choice (n_weights=0 / "
+                       "n_components=0) picks")
+    group.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    group = evaluate.add_argument_group("other hyperparameters (fixed during the sweep)")
+    _add_hyperparameter_flags(group, exclude=("n_weights", "n_components"))
+    evaluate.add_argument("-o", "--output", default="",
+                          help="folder of the outputs (default: output/evaluate_<model>)")
+    evaluate.set_defaults(run=_command_evaluate)
 
     demo = commands.add_parser(
         "demo", help="the main job: learner, generator and sim_robot on the bundled bags",

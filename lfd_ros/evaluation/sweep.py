@@ -1,0 +1,739 @@
+"""Hyperparameter sweeps (ROS-free core of ``lfd evaluate``): the reference paper's
+experiments (lfd-assessment, Sec. IV, Figs. 1–4) for any registered model type.
+
+One table, :data:`SWEEPS`, says what is swept per model type:
+
+* ``dmp``, ``cartesian_dmp``: ``n_weights`` (the number of RBFs), log-spaced integers
+  ``round(geomspace(low, high, points))``, de-duplicated (Fig. 1–2 of the paper);
+* ``seds``: ``n_components`` K, every integer of ``low:high``, for each EM initialisation
+  ``init`` ("kmeans", "dbscan") (Figs. 3–4);
+* ``gmr``: ``n_components`` K, every integer, ``init`` as for SEDS (default k-means only).
+
+A *setting* is one value (and initialisation). For each setting the model is fitted once on
+all demonstrations (as ``lfd fit`` does), then reproduced open loop from each
+demonstration's start (:func:`lfd_ros.evaluation.rollout.reproduce`, tick
+``dt = duration / (T − 1)``, at most 3 × the demonstration's duration, exactly as
+:func:`~lfd_ros.evaluation.rollout.reproduction_error`), giving one *row* per
+setting × demonstration:
+
+========================== ==================================================================
+column                     meaning (unit)
+========================== ==================================================================
+model, bag, topic          model type, the demonstration's bag and topic
+demonstration              index of the demonstration (0-based)
+n_weights / n_components   the swept value (1)
+init                       EM initialisation (DS models; "" for DMPs)
+fit_time_s                 wall time of the fit on all demonstrations (s)
+rollout_time_s             wall time of this demonstration's reproduction (s)
+reached                    the model reported reaching its goal within 3 × the duration
+samples                    samples of the reproduction (1)
+dtw                        exact DTW distance (Euclidean local cost, sum along the
+                           alignment), reproduction and demonstration each thinned to at
+                           most ``dtw_samples`` samples (state units)
+dtw_per_sample             ``dtw / max(n_a, n_b)``, the mean aligned distance, what
+                           ``lfd fit`` reports as ``reproduction_error`` (state units)
+dtw_fast                   FastDTW (Salvador & Chan 2007) of the same thinned paths,
+                           radius ``fast_dtw_radius``: an upper bound of ``dtw`` (state
+                           units)
+velocity_rmse              DS only: RMS of ``‖f(x_t) − ẋ_t‖`` at the demonstrated positions
+                           (state units/s)
+edot                       DS only: the SEDS paper's e-dot of the same velocities (1)
+swept_error_area           DS only: area between reproduction and demonstration (full
+                           resolution, paired by index; state units²)
+bic                        DS only: ``−2 log L + p ln N`` of the model's joint mixture of
+                           ``[x − x*; ẋ]`` on all preprocessed samples (1)
+certificate_max_eigenvalue SEDS only: ``max_k λ_max(A_k + A_kᵀ)`` (1/s); ``certified`` < 0
+converged                  the fit's optimiser converged (DS models)
+error                      "" or why the setting (or this reproduction) failed
+========================== ==================================================================
+
+Thinning: every ``ceil(T / most)``-th sample and the last (as ``reproduction_error`` does),
+so the exact O(n m) DTW stays affordable for any rollout length. A setting whose fit raises
+(too many components for the samples, out of memory, ...) gives one row per demonstration
+with ``error`` set and empty metrics; the sweep goes on.
+
+Settings are spread over a :class:`~concurrent.futures.ProcessPoolExecutor` (``jobs``
+workers, forked on POSIX so nothing is imported again; the demonstrations are sent once per
+worker); ``jobs = 1`` runs in this process. Rows are sorted by setting and demonstration, so
+the result does not depend on ``jobs``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import json
+import math
+import multiprocessing
+import os
+import resource
+import sys
+import time
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lfd_ros.data.demonstration import DemonstrationSet
+from lfd_ros.evaluation import metrics
+from lfd_ros.evaluation.rollout import _thin as thin
+from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.models import registry
+from lfd_ros.models.base import MotionModel
+
+FloatArray = NDArray[np.float64]
+
+#: Default largest number of samples of each path in the exact DTW (see the thinning note).
+DTW_SAMPLES = 200
+#: Samples kept of each setting's reproduction of demonstration 0, for the plots.
+PLOT_SAMPLES = 500
+
+
+# --------------------------------------------------------------------------- what is swept
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What ``lfd evaluate <model>`` sweeps.
+
+    Attributes
+    ----------
+    model : str
+        Registered model type.
+    parameter : str
+        Registry name of the swept hyperparameter.
+    flag : str
+        Command-line flag of its range.
+    spacing : {"log", "linear"}
+        ``"log"``: ``points`` log-spaced integers (de-duplicated); ``"linear"``: every
+        integer of the range.
+    default_range : (int, int)
+        Range when the flag is not given.
+    inits : tuple of str
+        EM initialisations swept by default (``()``: the model has none to sweep).
+    init_choices : tuple of str
+        Initialisations the model accepts.
+    dynamical_system : bool
+        A velocity field ``ẋ = f(x)``: velocity RMSE, e-dot, swept area and BIC apply.
+    """
+
+    model: str
+    parameter: str
+    flag: str
+    spacing: Literal["log", "linear"]
+    default_range: tuple[int, int]
+    inits: tuple[str, ...] = ()
+    init_choices: tuple[str, ...] = ()
+    dynamical_system: bool = False
+
+    def bounds(self) -> tuple[int, int]:
+        """Smallest and largest value the registry allows for :attr:`parameter`."""
+        declared = registry.get(self.model).hyperparameter(self.parameter)
+        low = 1 if declared.minimum is None else max(1, math.ceil(declared.minimum))
+        high = sys.maxsize if declared.maximum is None else math.floor(declared.maximum)
+        return low, high
+
+    def automatic(self) -> str:
+        """How ``parameter = 0`` chooses automatically for this model ("" = it does not)."""
+        return registry.get(self.model).hyperparameter(self.parameter).automatic
+
+    def columns(self) -> tuple[str, ...]:
+        """Columns of this model's rows, in order."""
+        columns = ["model", "bag", "topic", "demonstration", self.parameter]
+        if self.init_choices:
+            columns.append("init")
+        columns += ["fit_time_s", "rollout_time_s", "reached", "samples", "dtw",
+                    "dtw_per_sample", "dtw_fast"]
+        if self.dynamical_system:
+            columns += ["velocity_rmse", "edot", "swept_error_area", "bic"]
+        if self.model == "seds":
+            columns += ["certificate_max_eigenvalue", "certified"]
+        if self.dynamical_system:
+            columns.append("converged")
+        return (*columns, "error")
+
+
+_INITS = ("kmeans", "dbscan")
+
+#: The swept hyperparameter of each model type that has one.
+SWEEPS: dict[str, SweepSpec] = {
+    "dmp": SweepSpec("dmp", "n_weights", "--n-weights", "log", (1, 100_000)),
+    "cartesian_dmp": SweepSpec("cartesian_dmp", "n_weights", "--n-weights", "log",
+                               (1, 100_000)),
+    "seds": SweepSpec("seds", "n_components", "--k", "linear", (1, 12), inits=_INITS,
+                      init_choices=_INITS, dynamical_system=True),
+    "gmr": SweepSpec("gmr", "n_components", "--k", "linear", (1, 12), inits=("kmeans",),
+                     init_choices=_INITS, dynamical_system=True),
+}
+
+
+def spec(model: str) -> SweepSpec:
+    """The :class:`SweepSpec` of ``model``; ValueError naming the models that have one."""
+    if model not in SWEEPS:
+        raise ValueError(f"model: no sweep for {model!r} (sweeps: {', '.join(SWEEPS)})")
+    return SWEEPS[model]
+
+
+def units(spec_: SweepSpec, state_unit: str) -> dict[str, str]:
+    """Unit of every column that has one (``"1"``: dimensionless, ``""``: text/bool)."""
+    table = {
+        spec_.parameter: "1", "demonstration": "1", "fit_time_s": "s", "rollout_time_s": "s",
+        "samples": "1", "dtw": state_unit, "dtw_per_sample": state_unit,
+        "dtw_fast": state_unit, "velocity_rmse": f"{state_unit}/s", "edot": "1",
+        "swept_error_area": f"{state_unit}²" if state_unit.isalpha() else f"({state_unit})²",
+        "bic": "1",
+        "certificate_max_eigenvalue": "1/s",
+    }
+    return {c: table.get(c, "") for c in spec_.columns()}
+
+
+def state_unit(demos: DemonstrationSet) -> str:
+    """Unit of the state, from its names: ``m`` for x/y/z, ``m, 1`` for a pose (position
+    and unit quaternion), ``rad`` otherwise (joint states; a prismatic joint is in m)."""
+    names = set(demos.names)
+    if names <= {"x", "y", "z"}:
+        return "m"
+    if names <= {"x", "y", "z", "qx", "qy", "qz", "qw"}:
+        return "m, 1"
+    return "rad"
+
+
+# ----------------------------------------------------------------------------- ranges
+
+def parse_int(flag: str, text: str, *, minimum: int = 1) -> int:
+    """``text`` as an integer >= ``minimum``; ValueError naming ``flag``."""
+    try:
+        value = int(text.strip())
+    except ValueError:
+        raise ValueError(f"{flag}: {text!r} is not an integer") from None
+    if value < minimum:
+        raise ValueError(f"{flag}: must be >= {minimum}, got {value}")
+    return value
+
+
+def parse_range(flag: str, text: str, bounds: tuple[int, int]) -> tuple[int, int]:
+    """``LOW:HIGH`` (or one ``N``) as integers within ``bounds``; ValueError naming ``flag``
+    for 0, a negative, a reversed range, a non-integer or a value beyond the bounds.
+
+    >>> parse_range("--k", "2:5", (1, 100))
+    (2, 5)
+    """
+    parts = text.split(":")
+    if len(parts) > 2 or not all(p.strip() for p in parts):
+        raise ValueError(f"{flag}: expected LOW:HIGH (integers), got {text!r}")
+    values = []
+    for part in parts:
+        try:
+            values.append(int(part.strip()))
+        except ValueError:
+            raise ValueError(f"{flag}: {part.strip()!r} is not an integer (expected "
+                             "LOW:HIGH)") from None
+    low, high = values[0], values[-1]
+    if low < bounds[0] or high < bounds[0]:
+        raise ValueError(f"{flag}: values must be >= {bounds[0]}, got {text!r}")
+    if low > high:
+        raise ValueError(f"{flag}: reversed range {text!r} (LOW must be <= HIGH)")
+    if high > bounds[1]:
+        raise ValueError(f"{flag}: {high} is above the largest allowed value {bounds[1]}")
+    return low, high
+
+
+def sweep_values(spec_: SweepSpec, low: int, high: int, points: int) -> tuple[int, ...]:
+    """The swept values: log-spaced integers (``round(geomspace)``, unique, so possibly
+    fewer than ``points``) or every integer of ``low:high``."""
+    if spec_.spacing == "linear":
+        return tuple(range(low, high + 1))
+    if points < 1:
+        raise ValueError(f"--points: must be >= 1, got {points}")
+    if points == 1 or low == high:
+        return (low,) if points == 1 else tuple(sorted({low, high}))
+    grid = np.unique(np.round(np.geomspace(low, high, points)).astype(np.int64))
+    return tuple(int(v) for v in grid)
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One point of a sweep: the swept value and the initialisation ("" = none)."""
+
+    value: int
+    init: str = ""
+
+    def label(self, parameter: str) -> str:
+        """E.g. ``n_components=3 init=kmeans``."""
+        return f"{parameter}={self.value}" + (f" init={self.init}" if self.init else "")
+
+
+def settings(values: Sequence[int], inits: Sequence[str] = ()) -> tuple[Setting, ...]:
+    """Every value for every initialisation (initialisation-major)."""
+    if not inits:
+        return tuple(Setting(int(v)) for v in values)
+    return tuple(Setting(int(v), init) for init in inits for v in values)
+
+
+# ------------------------------------------------------------------------------ the work
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A sweep: model, the fixed hyperparameters, the settings and the scoring.
+
+    ``hyperparameters`` are registry names (the swept one is overridden per setting);
+    ``random_state`` seeds the models that take one; ``dtw_samples`` is the thinning of the
+    exact DTW; ``fast_dtw_radius`` the FastDTW radius; ``automatic``: also find what the
+    automatic choice (``parameter = 0``) picks.
+    """
+
+    model: str
+    settings: tuple[Setting, ...]
+    hyperparameters: Mapping[str, Any] = field(default_factory=dict)
+    random_state: int | None = 0
+    dtw_samples: int = DTW_SAMPLES
+    fast_dtw_radius: int = 1
+    automatic: bool = True
+
+
+@dataclass
+class SettingResult:
+    """Rows of one setting (one per demonstration) and its reproduction of demonstration 0
+    (thinned to :data:`PLOT_SAMPLES`, None when it failed)."""
+
+    index: int
+    setting: Setting
+    rows: list[dict[str, Any]]
+    path: FloatArray | None = None
+
+
+def fit_setting(
+    model: str,
+    hyperparameters: Mapping[str, Any],
+    setting: Setting,
+    demos: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """Fit ``model`` at ``setting`` on all ``demos`` as the pipeline's fitter does
+    (``Class(**hyperparameters).fit(demos)``, with the EM ``init`` set when given).
+
+    Returns the model and its details: ``converged`` and, for SEDS, the certificate."""
+    spec_ = spec(model)
+    model_type = registry.get(model)
+    resolved = model_type.resolve({**hyperparameters, spec_.parameter: setting.value})
+    fitted = model_type.new_model(resolved, random_state)
+    if setting.init:
+        fitted.init = setting.init  # type: ignore[attr-defined]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the row says what went wrong; no log spam
+        fitted.fit(demos)  # type: ignore[attr-defined]
+    details: dict[str, Any] = {}
+    converged = getattr(fitted, "converged_", None)
+    if converged is not None:
+        details["converged"] = bool(converged)
+    certificate = getattr(fitted, "certificate_", None)
+    if certificate is not None:
+        details["certificate_max_eigenvalue"] = float(np.max(certificate))
+        details["certified"] = bool(np.max(certificate) < 0)
+    return fitted, details
+
+
+def _error_text(err: BaseException) -> str:
+    text = str(err).splitlines()[0] if str(err) else ""
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _bic(model: MotionModel, demos: DemonstrationSet) -> float:
+    """BIC of a DS model's joint mixture of ``[x − x*; ẋ]`` over all preprocessed samples:
+    SEDS's own :meth:`~lfd_ros.models.seds.SEDS.bic`, the EM mixture's for GMR."""
+    bic = getattr(model, "bic", None)
+    if callable(bic):
+        return float(bic(demos))
+    gmm = getattr(model, "gmm_", None)
+    if gmm is None:
+        return math.nan
+    from lfd_ros.models.dynamical_system import demo_velocities
+
+    target = model.goal
+    joint = np.vstack([np.hstack([d.positions - target, demo_velocities(d, i)])
+                       for i, d in enumerate(demos)])
+    return float(gmm.bic(joint))
+
+
+def score_demonstration(
+    model: MotionModel, demos: DemonstrationSet, index: int, config: SweepConfig,
+    dynamical_system: bool,
+) -> tuple[dict[str, Any], FloatArray]:
+    """Reproduce demonstration ``index`` from its start and score it (the metric columns
+    of the module docstring); returns them and the reproduction, shape (T_r, D)."""
+    demo = demos[index]
+    started = time.perf_counter()
+    _, path, done = reproduce(model, demo.start, demo.duration / (demo.n_samples - 1),
+                              max_duration=3.0 * demo.duration)
+    values: dict[str, Any] = {"rollout_time_s": time.perf_counter() - started,
+                              "reached": bool(done), "samples": len(path)}
+    a, b = thin(path, config.dtw_samples), thin(demo.positions, config.dtw_samples)
+    values["dtw"] = metrics.dtw_distance(a, b)
+    values["dtw_per_sample"] = values["dtw"] / max(len(a), len(b))
+    values["dtw_fast"] = metrics.fastdtw_distance(a, b, radius=config.fast_dtw_radius)
+    if dynamical_system:
+        from lfd_ros.models.dynamical_system import DynamicalSystemModel, demo_velocities
+
+        assert isinstance(model, DynamicalSystemModel)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            velocities = demo_velocities(demo, index)
+        predicted = model.velocity_field(demo.positions)
+        values["velocity_rmse"] = metrics.rmse(predicted, velocities)
+        values["edot"] = metrics.edot(velocities, predicted)
+        # the swept area needs a plane: none for one-dimensional states
+        values["swept_error_area"] = (metrics.swept_error_area(path, demo.positions)
+                                      if demo.n_dims >= 2 else None)
+    return values, path
+
+
+def run_setting(index: int, config: SweepConfig, demos: DemonstrationSet) -> SettingResult:
+    """Fit one setting and score every demonstration; never raises for a failing fit or
+    reproduction (its rows carry the error)."""
+    spec_ = spec(config.model)
+    setting = config.settings[index]
+    columns = spec_.columns()
+    base: dict[str, Any] = dict.fromkeys(columns)
+    base.update(model=config.model, error="")
+    base[spec_.parameter] = setting.value
+    if "init" in base:
+        base["init"] = setting.init
+    rows = []
+    for number, demo in enumerate(demos):
+        row = dict(base)
+        row.update(bag=demo.source.path, topic=demo.source.topic, demonstration=number)
+        rows.append(row)
+    started = time.perf_counter()
+    try:
+        model, details = fit_setting(config.model, config.hyperparameters, setting, demos,
+                                     config.random_state)
+        fit_time = time.perf_counter() - started
+        bic = _bic(model, demos) if spec_.dynamical_system else None
+    except Exception as err:
+        for row in rows:
+            row["error"] = f"fit failed: {_error_text(err)}"
+        return SettingResult(index, setting, rows)
+    path0 = None
+    for number, row in enumerate(rows):
+        row.update(fit_time_s=fit_time, **{k: v for k, v in details.items() if k in row})
+        if "bic" in row:
+            row["bic"] = bic
+        try:
+            values, path = score_demonstration(model, demos, number, config,
+                                               spec_.dynamical_system)
+        except Exception as err:
+            row["error"] = f"reproduction failed: {_error_text(err)}"
+            continue
+        row.update(values)
+        if number == 0:
+            path0 = thin(path, PLOT_SAMPLES)
+    return SettingResult(index, setting, rows, path0)
+
+
+def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, Any]:
+    """What ``parameter = 0`` picks with the pipeline's own fitter (``n_weights = 0``:
+    :func:`~lfd_ros.models.selection.select_n_weights`, the DTW elbow; ``n_components = 0``:
+    the BIC of the EM mixture); ``value`` None when the model has no automatic choice or it
+    failed (``error`` says why)."""
+    spec_ = spec(config.model)
+    how = spec_.automatic()
+    choice: dict[str, Any] = {"parameter": spec_.parameter, "value": None, "rule": how,
+                              "error": ""}
+    if not how:
+        choice["error"] = f"{config.model} has no automatic {spec_.parameter}"
+        return choice
+    if not config.automatic:
+        choice["error"] = "not computed (--no-automatic)"
+        return choice
+    model_type = registry.get(config.model)
+    try:
+        hyperparameters = model_type.resolve({**config.hyperparameters,
+                                              spec_.parameter: registry.AUTO})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, details = model_type.fitter(model_type, hyperparameters, demos,
+                                           config.random_state)
+        choice["value"] = int(details[f"{spec_.parameter}_selected"])
+    except Exception as err:
+        choice["error"] = _error_text(err)
+    return choice
+
+
+# ------------------------------------------------------------------------ process pool
+
+_WORKER_DEMOS: DemonstrationSet | None = None
+_AUTO = -1  # task index of the automatic choice
+
+
+def _init_worker(demos: DemonstrationSet) -> None:
+    global _WORKER_DEMOS
+    _WORKER_DEMOS = demos
+
+
+def _task(index: int, config: SweepConfig) -> SettingResult | dict[str, Any]:
+    assert _WORKER_DEMOS is not None
+    if index == _AUTO:
+        return automatic_choice(config, _WORKER_DEMOS)
+    return run_setting(index, config, _WORKER_DEMOS)
+
+
+class _Progress:
+    """A one-line progress bar on stderr (settings done, percent, elapsed time and an
+    estimate of the time left), redrawn in place; silent unless stderr is a terminal.
+    (tqdm's equivalent without the dependency.)"""
+
+    def __init__(self, total: int, description: str, enabled: bool) -> None:
+        self.total, self.done, self.description = total, 0, description
+        self.enabled = enabled and sys.stderr.isatty()
+        self.started = time.perf_counter()
+        if self.enabled:
+            self._draw()
+
+    def _draw(self) -> None:
+        elapsed = time.perf_counter() - self.started
+        fraction = self.done / self.total if self.total else 1.0
+        width = 24
+        bar = "#" * round(width * fraction) + "." * (width - round(width * fraction))
+        left = f", ~{elapsed / fraction - elapsed:.0f} s left" if 0 < fraction < 1 else ""
+        sys.stderr.write(f"\r{self.description} [{bar}] {self.done}/{self.total} fits "
+                         f"({100 * fraction:.0f} %, {elapsed:.0f} s{left})   ")
+        sys.stderr.flush()
+
+    def update(self) -> None:
+        self.done += 1
+        if self.enabled:
+            self._draw()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+@contextmanager
+def _progress(total: int, description: str, enabled: bool) -> Iterator[_Progress]:
+    bar = _Progress(total, description, enabled)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def _pool_context() -> Any:
+    """Fork where available: workers inherit the imported modules and the data."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods else None)
+
+
+@dataclass
+class SweepResult:
+    """Everything a sweep produced (see :meth:`write` for the files)."""
+
+    spec: SweepSpec
+    config: SweepConfig
+    demos: DemonstrationSet
+    results: list[SettingResult]
+    automatic: dict[str, Any]
+    state_unit: str
+    wall_time_s: float
+    max_rss_mb: dict[str, float]
+    jobs: int
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """One row per setting × demonstration, by setting then demonstration."""
+        return [row for result in self.results for row in result.rows]
+
+    @property
+    def units(self) -> dict[str, str]:
+        return units(self.spec, self.state_unit)
+
+    def succeeded(self) -> list[SettingResult]:
+        """Settings whose fit and at least one reproduction worked."""
+        return [r for r in self.results if any(not row["error"] for row in r.rows)]
+
+    def mean(self, result: SettingResult, column: str) -> float:
+        """Mean of ``column`` over the rows of ``result`` without error (NaN if none)."""
+        values = [row[column] for row in result.rows
+                  if not row["error"] and row.get(column) is not None]
+        return float(np.mean(values)) if values else math.nan
+
+    def header(self) -> list[str]:
+        """CSV header: column names with their unit in brackets, e.g. ``dtw [m]``."""
+        unit_of = self.units
+        return [f"{c} [{unit_of[c]}]" if unit_of[c] else c for c in self.spec.columns()]
+
+    def metadata(self) -> dict[str, Any]:
+        """The JSON document without the rows."""
+        return {
+            "model": self.spec.model,
+            "parameter": self.spec.parameter,
+            "values": sorted({s.value for s in self.config.settings}),
+            "inits": sorted({s.init for s in self.config.settings if s.init}),
+            "hyperparameters": dict(self.config.hyperparameters),
+            "random_state": self.config.random_state,
+            "dtw_samples": self.config.dtw_samples,
+            "fast_dtw_radius": self.config.fast_dtw_radius,
+            "demonstrations": len(self.demos),
+            "names": list(self.demos.names),
+            "state_unit": self.state_unit,
+            "automatic": self.automatic,
+            "jobs": self.jobs,
+            "wall_time_s": round(self.wall_time_s, 3),
+            "max_rss_mb": self.max_rss_mb,
+            "columns": list(self.spec.columns()),
+            "units": self.units,
+        }
+
+    def write(self, output: Path) -> tuple[Path, Path]:
+        """Write ``sweep.csv`` (a header with units, empty cells for missing values) and
+        ``sweep.json`` (:meth:`metadata` and ``rows``, null for missing values)."""
+        output.mkdir(parents=True, exist_ok=True)
+        csv_path, json_path = output / "sweep.csv", output / "sweep.json"
+        columns = self.spec.columns()
+        with csv_path.open("w", newline="") as stream:
+            writer = csv.writer(stream)
+            writer.writerow(self.header())
+            for row in self.rows:
+                writer.writerow([_csv_cell(row[c]) for c in columns])
+        document = {**self.metadata(), "rows": [
+            {c: _json_value(row[c]) for c in columns} for row in self.rows]}
+        json_path.write_text(json.dumps(document, indent=1) + "\n")
+        return csv_path, json_path
+
+    def summary_text(self) -> str:
+        """One line per setting: mean DTW, mean per-sample DTW, fit and rollout time,
+        failures; then the automatic choice."""
+        unit = self.state_unit
+        lines = [f"{'setting':<28} {'DTW [' + unit + ']':>12} {'DTW/sample':>11} "
+                 f"{'fit [s]':>9} {'rollout [s]':>11} {'reached':>7}  error"]
+        for result in self.results:
+            errors = [row["error"] for row in result.rows if row["error"]]
+            ok = [row for row in result.rows if not row["error"]]
+            reached = f"{sum(bool(r['reached']) for r in ok)}/{len(result.rows)}"
+            lines.append(
+                f"{result.setting.label(self.spec.parameter):<28} "
+                f"{self.mean(result, 'dtw'):>12.4g} {self.mean(result, 'dtw_per_sample'):>11.4g} "
+                f"{self.mean(result, 'fit_time_s'):>9.3g} "
+                f"{self.mean(result, 'rollout_time_s'):>11.3g} {reached:>7}  "
+                f"{errors[0] if errors else ''}")
+        auto = self.automatic
+        if auto["value"] is not None:
+            lines.append(f"automatic choice ({self.spec.parameter} = 0, {auto['rule']}): "
+                         f"{auto['value']}")
+        else:
+            lines.append(f"automatic choice: none ({auto['error']})")
+        return "\n".join(lines)
+
+
+def _csv_cell(value: Any) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, float):
+        return f"{value:.9g}"
+    return str(value)
+
+
+def _json_value(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _max_rss_mb() -> dict[str, float]:
+    """Peak resident memory of this process and of its largest finished worker, MB
+    (``getrusage`` reports KiB on Linux)."""
+    scale = 1 / 1024 if sys.platform != "darwin" else 1 / 2**20
+    return {
+        "main": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale, 1),
+        "workers": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * scale, 1),
+    }
+
+
+def run_sweep(
+    config: SweepConfig,
+    demos: DemonstrationSet,
+    *,
+    jobs: int | None = None,
+    progress: bool = True,
+) -> SweepResult:
+    """Run every setting of ``config`` (and the automatic choice) on ``demos``.
+
+    Parameters
+    ----------
+    config : SweepConfig
+    demos : DemonstrationSet
+        Preprocessed demonstrations (:func:`lfd_ros.pipeline.read`).
+    jobs : int, optional
+        Worker processes (default ``os.cpu_count()``); 1 runs in this process.
+    progress : bool
+        Show a progress bar (only when stderr is a terminal).
+    """
+    spec_ = spec(config.model)
+    if not config.settings:
+        raise ValueError("settings: nothing to sweep")
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(config.settings) + 1))
+    started = time.perf_counter()
+    results: list[SettingResult] = []
+    automatic: dict[str, Any] = {}
+    tasks = [_AUTO, *range(len(config.settings))]
+    description = f"lfd evaluate {config.model}"
+
+    def collect(index: int, outcome: SettingResult | dict[str, Any]) -> None:
+        nonlocal automatic
+        if isinstance(outcome, SettingResult):
+            results.append(outcome)
+        else:
+            automatic = outcome
+
+    with _progress(len(tasks), description, progress) as bar:
+        if jobs == 1:
+            _init_worker(demos)
+            try:
+                for index in tasks:
+                    collect(index, _task(index, config))
+                    bar.update()
+            finally:
+                _init_worker(None)  # type: ignore[arg-type]
+        else:
+            with concurrent.futures.ProcessPoolExecutor(
+                    jobs, mp_context=_pool_context(), initializer=_init_worker,
+                    initargs=(demos,)) as pool:
+                futures = {pool.submit(_task, index, config): index for index in tasks}
+                for future in concurrent.futures.as_completed(futures):
+                    index = futures[future]
+                    try:
+                        collect(index, future.result())
+                    except Exception as err:
+                        collect(index, _lost(index, config, demos, err))
+                    bar.update()
+    results.sort(key=lambda r: r.index)
+    return SweepResult(spec_, config, demos, results, automatic, state_unit(demos),
+                       time.perf_counter() - started, _max_rss_mb(), jobs)
+
+
+def _lost(index: int, config: SweepConfig, demos: DemonstrationSet, err: BaseException
+          ) -> SettingResult | dict[str, Any]:
+    """The outcome of a task whose worker died: rows (or the choice) with the error."""
+    reason = f"worker failed: {_error_text(err)} (out of memory?)"
+    if index == _AUTO:
+        return {"parameter": spec(config.model).parameter, "value": None,
+                "rule": spec(config.model).automatic(), "error": reason}
+    spec_ = spec(config.model)
+    setting = config.settings[index]
+    rows = []
+    for number, demo in enumerate(demos):
+        row: dict[str, Any] = dict.fromkeys(spec_.columns())
+        row.update(model=config.model, bag=demo.source.path, topic=demo.source.topic,
+                   demonstration=number, error=reason)
+        row[spec_.parameter] = setting.value
+        if "init" in row:
+            row["init"] = setting.init
+        rows.append(row)
+    return SettingResult(index, setting, rows)
