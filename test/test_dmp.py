@@ -11,9 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
+from lfd_ros.data.synthetic import planar_shape
 from lfd_ros.errors import DemonstrationError
+from lfd_ros.evaluation.metrics import dtw_distance
+from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.models import dmp as dmp_module
 from lfd_ros.models.bases import PhaseBasis
 from lfd_ros.models.dmp import DMP
+from lfd_ros.models.fitting import ridge_weights
 from lfd_ros.models.selection import elbow, select_n_weights
 
 DT = 1e-3
@@ -309,6 +314,88 @@ def test_basis_windows_are_exact() -> None:
     full /= full.sum(axis=1, keepdims=True)
     np.testing.assert_allclose(basis.dense(lx), full, atol=1e-15)
     assert basis.n_window < basis.n_bases
+
+
+@pytest.mark.parametrize("multiple", [5, 20])
+def test_many_more_bases_than_samples_stay_on_the_plateau(multiple: int) -> None:
+    """N ≫ samples: the widths are bounded by the sample step, so the forcing term is
+    interpolated between the sample phases and an open-loop run whose phases miss them
+    (τ is the mean duration) reproduces nearly as well as with N = 50. With widths from
+    the centre spacing alone the DTW was 2× (N = 20 T) to 9× (N = 5 T) worse."""
+    demos = planar_shape("c_shape", n_demos=3, rng=0)
+    n_samples = max(demo.n_samples for demo in demos)
+
+    def distance(n_weights: int) -> float:
+        model = DMP(n_weights).fit(demos)
+        runs = [
+            reproduce(model, d.start, d.duration / (d.n_samples - 1),
+                      max_duration=3 * d.duration)[1]
+            for d in demos
+        ]
+        return float(np.mean([dtw_distance(run, d.positions) for run, d in zip(runs, demos)]))
+
+    assert distance(multiple * n_samples) < 1.3 * distance(50)
+
+
+def test_widths_are_bounded_by_the_sample_step() -> None:
+    step = 1.0 / 300.0
+    for n in (2, 50, 301):  # N − 1 ≤ τ / Δt: the classical rule, bit for bit
+        bounded, classical = PhaseBasis(n, min_step=step), PhaseBasis(n)
+        assert bounded.kappa == classical.kappa
+        np.testing.assert_array_equal(bounded.widths, classical.widths)
+        assert bounded.n_window == classical.n_window
+    resolved = PhaseBasis(301, overlap=0.7)
+    for n in (302, 3001, 100_000):  # no basis narrower than the sample step
+        basis = PhaseBasis(n, overlap=0.7, min_step=step)
+        assert basis.kappa == pytest.approx(resolved.kappa, rel=1e-12)
+        assert basis.width_spacing == pytest.approx(basis.alpha_x * step, rel=1e-15)
+        # ψ_i falls to `overlap` halfway to where its neighbour would be one sample step later
+        c = basis.centres[n // 2]
+        x = c - 0.5 * (c - c * math.exp(-basis.alpha_x * step))
+        psi = math.exp(-basis.widths[n // 2] * (x - c) ** 2)
+        assert psi == pytest.approx(0.7, rel=1e-9)
+    basis = PhaseBasis(3001, overlap=0.7, min_step=step)
+    lx = -basis.alpha_x * np.linspace(0, 1, 777)
+    x = np.exp(lx)[:, None]
+    full = np.exp(-basis.widths * (x - basis.centres) ** 2)
+    full /= full.sum(axis=1, keepdims=True)
+    np.testing.assert_allclose(basis.dense(lx), full, atol=1e-15)
+    with pytest.raises(ValueError, match="min_step"):
+        PhaseBasis(10, min_step=-1.0)
+
+
+def test_up_to_one_basis_per_sample_the_fit_is_unchanged(
+    demo: Demonstration, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The width bound only acts with more bases than samples: N ≤ samples gives the same
+    weights and rollouts, bit for bit, as widths from the centre spacing alone."""
+    bounded = [DMP(n).fit(demo) for n in (50, 1000)]
+    monkeypatch.setattr(
+        dmp_module, "_basis", lambda p, dt, tau: PhaseBasis(p.n_weights, p.alpha_x, p.overlap)
+    )
+    for model in bounded:
+        classical = DMP(model.n_weights).fit(demo)
+        np.testing.assert_array_equal(model.weights_, classical.weights_)
+        np.testing.assert_array_equal(model.rollout().positions, classical.rollout().positions)
+
+
+def test_dual_ridge_solves_the_same_normal_equations() -> None:
+    basis = PhaseBasis(1500, overlap=0.7, min_step=1.0 / 200.0)
+    rng = np.random.default_rng(3)
+    lx = -basis.alpha_x * np.concatenate([np.linspace(0, 1, 201)[:-1], rng.random(150)])
+    targets = rng.standard_normal((lx.size, 2))
+    weights = ridge_weights(basis, lx, targets, 1e-6)  # N > T: the dual form
+    design = basis.dense(lx) * np.exp(lx)[:, None]
+    gram = design.T @ design + 1e-6 * lx.size * np.eye(basis.n_bases)
+    np.testing.assert_allclose(gram @ weights, design.T @ targets, atol=1e-11)
+
+
+def test_serialized_many_bases_model_keeps_its_widths() -> None:
+    demos = planar_shape("c_shape", n_demos=2, rng=1)
+    model = DMP(5000).fit(demos)
+    copy = DMP.from_dict(json.loads(json.dumps(model.to_dict())))
+    assert copy.basis_.kappa == model.basis_.kappa
+    np.testing.assert_array_equal(copy.rollout().positions, model.rollout().positions)
 
 
 # ---------------------------------------------------------------- serialization

@@ -9,17 +9,31 @@ is what the code tracks (it is linear in time, so it stays exact when τ changes
 and it never underflows). The motion ends at ``x_end = exp(−α_x)``, i.e. ``t = τ``.
 
 Basis functions: ``ψ_i(x) = exp(−h_i (x − c_i)²)``, ``i = 0 … N−1``, with centres evenly
-spaced in *time* over ``[0, τ]``: ``c_i = exp(−α_x i / (N − 1))``. The width comes from the
-overlap of neighbours: with ``Δ_i = c_i − c_i e^{−α_x/(N−1)}`` (distance to the next centre),
-``h_i = 4 ln(1/overlap) / Δ_i²``, so ``ψ_i`` has fallen to ``overlap`` halfway to its next
-neighbour. Then ``h_i (x − c_i)² = κ' (x / c_i − 1)²`` with one constant ``κ'``, which is the
-form evaluated here. (The reference paper writes the width as ``2μ²``; it is ``2σ²``.)
+spaced in *time* over ``[0, τ]``: ``c_i = exp(−β i)``, ``β = α_x / (N − 1)``. The width comes
+from the overlap of neighbours, but never from a spacing finer than the data resolve: with
+the *width spacing* ``β_h = max(β, α_x Δt / τ)`` (``Δt / τ`` = ``min_step``, the
+demonstrations' sample step as a fraction of their duration) and
+``Δ_i = c_i (1 − e^{−β_h})``,
+
+    h_i = 4 ln(1/overlap) / Δ_i² = 4 ln(1/overlap) / (c_i² (1 − e^{−β_h})²),
+
+so ``ψ_i`` has fallen to ``overlap`` halfway to its next neighbour while ``N − 1 ≤ τ / Δt``
+(``β_h = β``: the classical rule, unchanged), and no basis is narrower in time than the
+sample step otherwise (``β_h = α_x Δt / τ``: neighbouring bases overlap more, and the forcing
+term is interpolated smoothly between the sample phases instead of collapsing to ~0 there;
+without the bound, N ≫ samples gives bases far narrower than the sample spacing and an
+open-loop rollout whose phases miss the sample phases sees almost no forcing). Then
+``h_i (x − c_i)² = κ' (x / c_i − 1)²`` with one constant ``κ' = 4 ln(1/overlap) /
+(1 − e^{−β_h})²``, which is the form evaluated here. (The reference paper writes the width
+as ``2μ²``; it is ``2σ² = 1 / h_i``.)
 
 Normalised activations ``ψ̄_i = ψ_i / Σ_j ψ_j`` are evaluated exactly (to double precision)
 and without 0/0: the bases are local, so only a window of ``n_window`` bases around the
 nearest centre carries weight above ``exp(−LOG_CUTOFF)`` relative to the largest one, and
 the sum is formed after subtracting the largest log-activation, so it is ≥ 1. The cost of
-one phase is therefore independent of N (also for N = 100 000).
+one phase is independent of N while the widths follow the centre spacing; once they are
+bounded by ``min_step`` the window grows like ``N Δt / τ`` (≈ ``10 N Δt / τ`` bases with the
+default overlap 0.7).
 """
 
 from __future__ import annotations
@@ -68,7 +82,12 @@ class PhaseBasis:
     alpha_x : float
         Canonical-system gain α_x > 0; the phase ends at ``exp(−α_x)``.
     overlap : float
-        Value in (0, 1) that a basis has fallen to halfway to its neighbour.
+        Value in (0, 1) that a basis has fallen to halfway to its neighbour (for the width
+        spacing ``β_h``, see the module docstring).
+    min_step : float
+        Shortest time between centres, as a fraction of τ, that sets the widths: the
+        demonstrations' sample step ``Δt / τ`` (0, the default, bounds nothing). Widths are
+        those of centres ``max(1 / (N − 1), min_step) τ`` apart.
 
     Attributes
     ----------
@@ -76,13 +95,23 @@ class PhaseBasis:
         ``c_i`` (phase units, in ``[exp(−α_x), 1]``).
     widths : ndarray, shape (N,)
         ``h_i``.
+    kappa : float
+        ``κ' = 4 ln(1/overlap) / (1 − e^{−β_h})²``, so ``h_i = κ' / c_i²``.
+    width_spacing : float
+        ``β_h = max(β, α_x min_step)``, log-phase.
     n_window : int
         Number of bases evaluated per phase (≤ N).
     log_end : float
         ``−α_x``: log-phase at which the motion ends.
     """
 
-    def __init__(self, n_bases: int, alpha_x: float = ALPHA_X, overlap: float = 0.5) -> None:
+    def __init__(
+        self,
+        n_bases: int,
+        alpha_x: float = ALPHA_X,
+        overlap: float = 0.5,
+        min_step: float = 0.0,
+    ) -> None:
         if not isinstance(n_bases, (int, np.integer)) or isinstance(n_bases, bool):
             raise ValueError(f"n_weights must be an integer, got {n_bases!r}")
         if n_bases < 1:
@@ -91,21 +120,27 @@ class PhaseBasis:
             raise ValueError(f"alpha_x must be a positive finite number, got {alpha_x!r}")
         if not (1e-12 <= overlap < 1.0):
             raise ValueError(f"overlap must be in [1e-12, 1), got {overlap!r}")
+        if not (math.isfinite(min_step) and 0.0 <= min_step <= 1.0):
+            raise ValueError(f"min_step must be in [0, 1], got {min_step!r}")
         self.n_bases = int(n_bases)
         self.alpha_x = float(alpha_x)
         self.overlap = float(overlap)
         self.log_end = -self.alpha_x
+        self.min_step = float(min_step)
         n = self.n_bases
         index = np.arange(n, dtype=np.float64)
         if n == 1:
             self.spacing = self.alpha_x  # log-phase between centres (unused with N = 1)
             self.centres = np.ones(1)
+            self.width_spacing = self.spacing
             self.kappa = 1.0
             self.half_window = 0
         else:
             self.spacing = self.alpha_x / (n - 1)
             self.centres = np.exp(-self.spacing * index)
-            ratio = -math.expm1(-self.spacing)  # 1 − c_{i+1}/c_i
+            # Widths from the centre spacing, but never narrower than the sample step.
+            self.width_spacing = max(self.spacing, self.alpha_x * self.min_step)
+            ratio = -math.expm1(-self.width_spacing)  # 1 − e^{−β_h}
             self.kappa = 4.0 * math.log(1.0 / self.overlap) / ratio**2
             self.half_window = self._half_window()
         #: ``1 / c_i``, shape (N,).
@@ -125,7 +160,8 @@ class PhaseBasis:
     def _half_window(self) -> int:
         """Smallest W such that bases more than W away from the nearest centre weigh less
         than exp(−LOG_CUTOFF) relative to the largest; N when no such W exists."""
-        # Between two centres the largest log-activation is ≥ ln(overlap), hence the margin.
+        # Between two centres the largest log-activation is ≥ ln(overlap) (β ≤ β_h), hence
+        # the margin.
         root = math.sqrt((LOG_CUTOFF + math.log(1.0 / self.overlap)) / self.kappa)
         if root >= 1.0:  # wide bases: the earliest ones never become negligible
             return self.n_bases

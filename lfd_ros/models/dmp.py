@@ -9,15 +9,24 @@ eqs. 1–4), one transformation system per dimension, all sharing one canonical 
     ψ_i(x) = exp(−h_i (x − c_i)²)
 
 Defaults ``α_z = 25``, ``β_z = α_z / 4`` (critical damping), ``α_x = ln 100 ≈ 4.605`` so that
-``x(τ) = 0.01``. Centres are evenly spaced in time over ``[0, τ]`` and widths follow from the
-overlap of neighbours (:mod:`lfd_ros.models.bases`).
+``x(τ) = 0.01``. Centres are evenly spaced in time over ``[0, τ]``,
+``c_i = exp(−α_x i / (N − 1))``, and the widths follow from the overlap of neighbours, bounded
+by the demonstrations' sample step ``Δt`` (``dt_``; :mod:`lfd_ros.models.bases`)::
+
+    h_i = 4 ln(1/overlap) / (c_i² (1 − e^{−β_h})²),   β_h = α_x max(1 / (N − 1), Δt / τ)
+
+With ``N − 1 ≤ τ / Δt`` (no more bases than samples) this is the classical rule, ``ψ_i``
+falling to ``overlap`` halfway to its neighbour; with more bases than samples no basis is
+narrower than the sample step, so the forcing term is interpolated smoothly between the
+sample phases and the reproduction stays on its plateau up to N = 100 000 and beyond.
 
 The reference paper (lfd-assessment, Sec. III.A, eqs. 2–5) contains typos; this module
 follows the literature instead:
 
 * eq. (3) normalises the forcing term by ``Σ w_i``; it is ``Σ ψ_i`` (Ijspeert 2013, eq. 2);
 * eqs. (2) and (4) write ``k(g − d)``; the spring acts on the position: ``α_z β_z (g − y)``;
-* the basis width is written ``2 μ_h²``; it is a width ``2 σ²`` (here ``1 / h_i``);
+* the basis width is written ``2 μ_h²``; it is a width ``2 σ²`` (here ``1 / h_i``, the
+  rule above);
 * eq. (5) writes the phase term of the LWR problem as ``q_t``; it is
   ``s_t = x_t (g − y0)`` (Ijspeert 2013, eq. 10).
 
@@ -178,7 +187,8 @@ class DMP(DMPHyperparameters, MotionModel):
     alpha_x : float
         Canonical-system gain; default ``ln 100 ≈ 4.605`` so ``x(τ) = 0.01``.
     overlap : float
-        Activation of a basis halfway to its neighbour, in (0, 1).
+        Activation of a basis halfway to its neighbour, in (0, 1) (halfway to a
+        neighbour one sample step away once there are more bases than samples).
     alpha_goal : float, optional
         Goal filter ``τ ġ_f = α_g (g − g_f)`` used by :meth:`DMPRunner.set_goal
         <lfd_ros.models.dmp_runner.DMPRunner.set_goal>` mid-motion; default
@@ -286,7 +296,10 @@ class DMP(DMPHyperparameters, MotionModel):
         """
         params = self._check_params()
         demos = as_demonstration_set(demonstrations, positions)
-        basis = PhaseBasis(params.n_weights, params.alpha_x, params.overlap)
+        count = len(demos)
+        tau = sum(demo.duration for demo in demos) / count
+        dt = sum(demo.duration / (demo.n_samples - 1) for demo in demos) / count
+        basis = _basis(params, dt, tau)
         scaled = self._amplitude_scaled(demos, params)
         phases, targets, inputs = [], [], []
         for index, demo in enumerate(demos):
@@ -303,7 +316,6 @@ class DMP(DMPHyperparameters, MotionModel):
             weights = ridge_weights(basis, lx_all, target_all, params.regularization)
         else:
             weights = lwr_weights(basis, lx_all, target_all)
-        count = len(demos)
         self._set_fitted(
             params,
             basis=basis,
@@ -311,8 +323,8 @@ class DMP(DMPHyperparameters, MotionModel):
             weights=weights,
             start=sum(demo.start for demo in demos) / count,
             goal=sum(demo.goal for demo in demos) / count,
-            tau=sum(demo.duration for demo in demos) / count,
-            dt=sum(demo.duration / (demo.n_samples - 1) for demo in demos) / count,
+            tau=tau,
+            dt=dt,
             scaled=scaled,
             n_demonstrations=len(demos),
         )
@@ -376,7 +388,7 @@ class DMP(DMPHyperparameters, MotionModel):
         n_demonstrations: int,
     ) -> None:
         self.params_ = params
-        self.basis_ = basis or PhaseBasis(params.n_weights, params.alpha_x, params.overlap)
+        self.basis_ = basis or _basis(params, float(dt), float(tau))
         self.names_ = tuple(names)
         self.weights_ = np.array(weights, dtype=np.float64)
         self.start_ = np.array(start, dtype=np.float64)
@@ -641,6 +653,14 @@ class DMP(DMPHyperparameters, MotionModel):
             n_demonstrations=n_demos,
         )
         return model
+
+
+def _basis(params: DMPParameters, dt: float, tau: float) -> PhaseBasis:
+    """The bases of a DMP fitted on samples ``dt`` apart over a duration ``tau``: no basis
+    narrower in time than the sample step (``min_step = dt / tau``)."""
+    return PhaseBasis(
+        params.n_weights, params.alpha_x, params.overlap, min_step=min(1.0, dt / tau)
+    )
 
 
 def _require(data: dict[str, Any], key: str) -> Any:
