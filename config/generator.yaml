@@ -11,6 +11,7 @@ generator:
     base_frame: base_link                   # state_source tf
     tip_frame: tool0                        # state_source tf
     outputs: [velocity_commands]            # velocity_commands position_commands twist pose joint_state
+                                            # trajectory
     command_topic: /forward_velocity_controller/commands
     position_command_topic: /forward_position_controller/commands
     controller_joints: [""]                 # controller joint order ("" = the model's order)
@@ -19,6 +20,18 @@ generator:
     pose_topic: ~/target_pose               # e.g. cartesian_controllers' target_frame
     pose_frame: base_link
     joint_state_topic: ~/desired_joint_states
+    # outputs trajectory (joint models): the model's rollout from the measured state, re-sent
+    # at trajectory_rate_hz; a single holding point whenever the generator holds
+    trajectory_topic: /joint_trajectory_controller/joint_trajectory
+    trajectory_horizon: 0.5                 # s ahead
+    trajectory_points: 10                   # points per trajectory
+    trajectory_rate_hz: 20.0                # re-send rate, Hz (the control rate is apart)
+    trajectory_joint_names: [""]            # controller joint order ("" = the model's order)
+    # ~/markers (MarkerArray, latched; models with x, y(, z) only): docs/rviz.md
+    marker_frame: ""                        # "" = pose_frame
+    demonstration_bags: [""]                # bags of the demonstrations to draw ("" = none)
+    demonstration_topic: ""                 # "" = the bag's pose or point topic
+    marker_arrows_per_axis: 9               # velocity-field arrows per axis (0 = none)
     autostart: true                         # move as soon as a model and a state are there
     state_timeout: 0.1                      # s: older state (or a loop stalled longer) -> zero
     speed_scaling: 1.0                      # speed override in [0, 1]

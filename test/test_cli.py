@@ -78,6 +78,14 @@ def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     assert counts["/arm_dmp/forward_velocity_controller/commands"] > 100
     png = (tmp_path / "demo_planar.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) > 20_000
+    # The generator's RViz markers, replayable from the bag, and drawn from it.
+    from lfd_ros.evaluation.plotting import read_marker_arrays
+
+    assert counts["/planar_seds/generator/markers"] >= 1
+    arrays = read_marker_arrays(tmp_path / "demo_run", "/planar_seds/generator/markers")
+    assert {"demonstrations", "planned_path", "goal", "velocity_field"} <= {
+        marker.ns for array in arrays for marker in array.markers}
+    assert (tmp_path / "demo_markers.png").read_bytes().startswith(b"\x89PNG")
     learner_log = (tmp_path / "demo_logs" / "planar_seds" / "learner.log").read_text()
     assert "fitted and published" in learner_log
     # The tele-cooperative scenario: demonstrations recorded through the master/slave

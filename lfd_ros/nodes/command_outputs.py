@@ -1,4 +1,5 @@
-"""The generator's five output formats, each built from a command vector and published.
+"""The generator's six output formats, each built from a command vector (or, for
+``trajectory``, a horizon of the model's rollout) and published.
 
 ======================  ==========================================  ==========================
 name                    message, topic parameter                    built from
@@ -13,6 +14,9 @@ name                    message, topic parameter                    built from
                                                                     ``ω = 2 q̇ ⊗ q̄``
 ``pose``                PoseStamped, ``pose_topic``                 the reference
 ``joint_state``         JointState, ``joint_state_topic``           reference and command
+``trajectory``          JointTrajectory, ``trajectory_topic``       the model's rollout from
+                                                                    the measured state
+                                                                    (:class:`TrajectoryOutput`)
 ======================  ==========================================  ==========================
 
 Each output keeps one message for the model's dimensions (:meth:`CommandOutputs.bind`),
@@ -20,7 +24,9 @@ with its float64 arrays preallocated and written in place through numpy views, a
 refills and publishes it every tick (``publish`` serialises it at once, so reusing it is
 safe). Velocity-type outputs (``velocity_commands``, ``twist``) always publish; the
 position-type ones (``position_commands``, ``pose``, ``joint_state``) need a reference and
-stay silent without one.
+stay silent without one. ``trajectory`` is not sent every tick: the generator sends a
+horizon at ``trajectory_rate_hz`` and a holding point when it holds
+(:class:`TrajectoryOutput`).
 """
 
 from __future__ import annotations
@@ -35,7 +41,9 @@ from numpy.typing import NDArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from lfd_ros.control.horizon import Horizon
 from lfd_ros.data import conversions as conv
 from lfd_ros.data import quaternion
 from lfd_ros.errors import LfdError
@@ -45,7 +53,8 @@ from lfd_ros.nodes.qos import COMMAND_QOS
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["OUTPUT_TYPES", "CommandOutputs", "path_preview"]
+__all__ = ["OUTPUT_TYPES", "CommandOutputs", "TrajectoryOutput", "path_preview",
+           "planned_path"]
 
 
 def _float64_field(message: Any, field: str, size: int) -> FloatArray:
@@ -181,6 +190,89 @@ class _JointStateOutput:
         self.publisher.publish(self.message)
 
 
+class TrajectoryOutput:
+    """``trajectory``: a :class:`~lfd_ros.control.horizon.Horizon` as a
+    ``trajectory_msgs/JointTrajectory`` for joint_trajectory_controller's
+    ``~/joint_trajectory`` (stamped now; positions, velocities, ``time_from_start``).
+
+    Joints are in ``joint_names`` order (the model's when empty): it must hold every model
+    joint; its other joints (the controller's, not the model's) are held at the positions
+    the caller measured (:meth:`extra_joints`), with zero velocity. Joint-space models only:
+    a model with pose dimensions (x, y, z, quaternion) is refused.
+    """
+
+    def __init__(self, publisher: Any, joint_names: tuple[str, ...], clock: Any) -> None:
+        self.publisher, self.joint_names, self._clock = publisher, tuple(joint_names), clock
+        self.joints: tuple[str, ...] = ()
+        self.extra_joints: tuple[str, ...] = ()
+
+    def check(self, names: tuple[str, ...], available: tuple[str, ...] | None = None) -> None:
+        """Refuse a model of dimensions ``names`` this output cannot send (``available``:
+        the state's joint names, when known, for the joints the model lacks).
+
+        Raises
+        ------
+        LfdError
+            Pose dimensions, model joints missing from ``trajectory_joint_names``, or joints
+            of ``trajectory_joint_names`` neither in the model nor in the state.
+        """
+        pose = [n for n in names if n in conv.POSE_NAMES]
+        if pose:
+            raise LfdError(f"output trajectory is for joint-space models; {pose} are pose "
+                           "dimensions (use twist or pose)")
+        if not self.joint_names:
+            return
+        missing = [n for n in names if n not in self.joint_names]
+        if missing:
+            raise LfdError(f"trajectory_joint_names {list(self.joint_names)} lack the model "
+                           f"joints {missing}")
+        if len(set(self.joint_names)) != len(self.joint_names):
+            raise LfdError(f"trajectory_joint_names {list(self.joint_names)} repeat a joint")
+        extra = [j for j in self.joint_names if j not in names]
+        if available is not None and extra:
+            unknown = [j for j in extra if j not in available]
+            if unknown:
+                raise LfdError(f"trajectory_joint_names {unknown} are neither model joints "
+                               f"nor in the robot state")
+
+    def bind(self, names: tuple[str, ...]) -> None:
+        """Use the model's dimension ``names`` (after :meth:`check`)."""
+        self.joints = self.joint_names or tuple(names)
+        self.extra_joints = tuple(j for j in self.joints if j not in names)
+        self._slots = np.array([i for i, j in enumerate(self.joints) if j in names], np.intp)
+        self._sources = np.array([names.index(j) for j in self.joints if j in names], np.intp)
+        self._extra_slots = np.array([i for i, j in enumerate(self.joints) if j not in names],
+                                     np.intp)
+
+    def message(self, horizon: Horizon, extra: FloatArray | None = None) -> JointTrajectory:
+        """The trajectory of ``horizon`` (model order), with :attr:`extra_joints` held at
+        ``extra`` (their measured positions, required when there are any)."""
+        n_points = len(horizon.times)
+        positions = np.zeros((n_points, len(self.joints)))
+        velocities = np.zeros_like(positions)
+        positions[:, self._slots] = horizon.positions[:, self._sources]
+        velocities[:, self._slots] = horizon.velocities[:, self._sources]
+        if len(self._extra_slots):
+            if extra is None or not np.isfinite(extra).all():
+                raise LfdError(f"no finite measured position of {list(self.extra_joints)}")
+            positions[:, self._extra_slots] = extra
+        if not (np.isfinite(positions).all() and np.isfinite(velocities).all()):
+            raise LfdError("the trajectory has NaN/inf")
+        message = JointTrajectory(joint_names=list(self.joints))
+        message.header.stamp = self._clock.now().to_msg()
+        for t, p, v in zip(horizon.times.tolist(), positions.tolist(), velocities.tolist()):
+            point = JointTrajectoryPoint(positions=p, velocities=v)
+            nanoseconds = round(t * 1e9)
+            point.time_from_start.sec, point.time_from_start.nanosec = divmod(nanoseconds,
+                                                                              10**9)
+            message.points.append(point)
+        return message
+
+    def publish(self, horizon: Horizon, extra: FloatArray | None = None) -> None:
+        """Send :meth:`message`."""
+        self.publisher.publish(self.message(horizon, extra))
+
+
 #: Output name → (message type, topic parameter).
 OUTPUT_TYPES: dict[str, tuple[type, str]] = {
     "velocity_commands": (Float64MultiArray, "command_topic"),
@@ -188,6 +280,7 @@ OUTPUT_TYPES: dict[str, tuple[type, str]] = {
     "twist": (TwistStamped, "twist_topic"),
     "pose": (PoseStamped, "pose_topic"),
     "joint_state": (JointState, "joint_state_topic"),
+    "trajectory": (JointTrajectory, "trajectory_topic"),
 }
 
 
@@ -200,13 +293,23 @@ class CommandOutputs:
         Creates the publishers; its clock stamps the stamped outputs.
     values : dict
         The generator's parameter values (``outputs``, the topics, ``controller_joints``,
-        ``twist_frame``, ``pose_frame``).
+        ``twist_frame``, ``pose_frame``, ``trajectory_joint_names``).
+
+    Attributes
+    ----------
+    trajectory : TrajectoryOutput or None
+        The ``trajectory`` output (not among the outputs :meth:`publish` fills each tick).
     """
 
     def __init__(self, node: Node, values: dict[str, Any]) -> None:
-        self.names = tuple(values["outputs"])
         self.controller_joints = tuple(values["controller_joints"])
         self._clock = node.get_clock()
+        self.trajectory: TrajectoryOutput | None = None
+        if "trajectory" in values["outputs"]:
+            self.trajectory = TrajectoryOutput(
+                node.create_publisher(JointTrajectory, values["trajectory_topic"], COMMAND_QOS),
+                tuple(values.get("trajectory_joint_names", ())), self._clock)
+        self.names = tuple(n for n in values["outputs"] if n != "trajectory")
         self._frames = {"twist": values["twist_frame"], "pose": values["pose_frame"]}
         self._outputs: list[Any] = []
         for name in self.names:
@@ -238,11 +341,15 @@ class CommandOutputs:
                 raise LfdError(f"controller joints {missing} are not dimensions of the model")
         if {"twist", "pose"} & set(self.names):
             conv.pose_index(names, "outputs twist/pose")
+        if self.trajectory is not None:
+            self.trajectory.check(names)
 
     def bind(self, names: tuple[str, ...]) -> None:
         """Build the messages for a model of dimensions ``names`` (after :meth:`check`)."""
         for name, output in zip(self.names, self._outputs):
             output.bind(names, self._frames.get(name, ""))
+        if self.trajectory is not None:
+            self.trajectory.bind(names)
         self._bound = True
 
     def publish(self, reference: FloatArray | None, command: FloatArray,
@@ -258,13 +365,23 @@ class CommandOutputs:
             output.publish(reference, command, stamp)
 
 
-def path_preview(model: MotionModel, state: FloatArray, period: float, frame: str,
-                 stamp: Any, max_poses: int = 500, goal: FloatArray | None = None) -> Path:
-    """``~/path``: the motion ``model`` plans from ``state`` (D,) towards ``goal`` (default
-    its own; rolled out at ``period``, at least 20 ms, up to 30 s) as a ``nav_msgs/Path`` of
-    at most about ``max_poses`` poses in ``frame``, for a model with x/y(/z) dimensions."""
+def planned_path(model: MotionModel, state: FloatArray, period: float,
+                 goal: FloatArray | None = None) -> FloatArray:
+    """The motion ``model`` plans from ``state`` (D,) towards ``goal`` (default its own),
+    rolled out at ``period`` (at least 20 ms) for up to 30 s: positions (T, D)."""
     _, positions, _ = reproduce(model, state, max(period, 0.02), max_duration=30.0,
                                 goal=goal)
+    return positions
+
+
+def path_preview(model: MotionModel, state: FloatArray, period: float, frame: str,
+                 stamp: Any, max_poses: int = 500, goal: FloatArray | None = None,
+                 positions: FloatArray | None = None) -> Path:
+    """``~/path``: the motion ``model`` plans from ``state`` (D,) towards ``goal``
+    (:func:`planned_path`, unless its ``positions`` are given) as a ``nav_msgs/Path`` of
+    at most about ``max_poses`` poses in ``frame``, for a model with x/y(/z) dimensions."""
+    if positions is None:
+        positions = planned_path(model, state, period, goal)
     slots = _PoseSlots(tuple(model.names_), "~/path")
     message = Path()
     message.header.stamp, message.header.frame_id = stamp, frame

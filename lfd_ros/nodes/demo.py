@@ -10,9 +10,11 @@ from every demonstration.
 This process only observes, with one rclpy node (:class:`Observer`): it records the state
 and the commands, takes the learner's ``~/model`` and ``~/summary`` and the generator's
 ``~/motion_done`` and ``/diagnostics``, and prints progress while the model is fitted and
-the robot moves. At the end it prints a summary (fit time, time to converge, final error,
+the robot moves; it also records the generator's RViz markers (``/generator/markers``,
+latched). At the end it prints a summary (fit time, time to converge, final error,
 achieved rate, tick time p50/p99), writes the recording to a bag and draws a PNG of the
-demonstrations, the robot's path and the SEDS vector field.
+demonstrations, the robot's path and the SEDS vector field, and one of the markers as RViz
+shows them, rendered from the bag (``output/demo_markers.png``, docs/rviz.md).
 
 1. ``planar_seds``: SEDS on the C-shaped strokes, a pose robot driven by TwistStamped
    commands (as MoveIt Servo would be).
@@ -44,17 +46,19 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from lfd_ros.data import bags, synthetic
 from lfd_ros.data import conversions as conv
 from lfd_ros.data.example_bags import bundled_bags_dir
 from lfd_ros.errors import LfdError
-from lfd_ros.evaluation.plotting import plot_planar
+from lfd_ros.evaluation.plotting import plot_markers, plot_planar, read_marker_arrays
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes import learner
@@ -80,10 +84,15 @@ ROS_DEFAULTS = {
 MODEL_TOPIC, SUMMARY_TOPIC = "/learner/model", "/learner/summary"
 DONE_TOPIC, DIAGNOSTICS_TOPIC = "/generator/motion_done", "/diagnostics"
 START_SERVICE = "/generator/start"
+MARKERS_TOPIC, MARKER_ARRAY = "/generator/markers", "visualization_msgs/msg/MarkerArray"
 #: Recording: best effort matches reliable and best-effort publishers alike and never makes
 #: a node's publisher wait for this process.
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         reliability=ReliabilityPolicy.BEST_EFFORT)
+#: The generator's markers are latched: reliable and transient local, so none is missed.
+MARKERS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Keys of the generator's /diagnostics kept for the summary.
 STATISTICS = ("achieved_rate_hz", "tick_p50_us", "tick_p99_us")
 
@@ -125,7 +134,10 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
                      "n_components": 5},
             generator={"rate_hz": 200.0, "state_source": "pose",
                        "state_topic": "/end_effector/pose", "outputs": ["twist"],
-                       "max_velocity": [0.5], "autostart": False},
+                       "max_velocity": [0.5], "autostart": False,
+                       # ~/markers: the demonstrations drawn as the learner reads them
+                       "demonstration_bags": [str(bag_folder / "planar_c_shape")],
+                       "demonstration_topic": "/stylus/point"},
             sim={"mode": "pose", "command_topic": "/servo_node/delta_twist_cmds",
                  "state_topic": "/end_effector/pose", "initial_positions": PLANAR_START},
             state=("/end_effector/pose", PoseStamped),
@@ -218,6 +230,11 @@ class Observer:
             self.recorded[topic] = samples
             self.node.create_subscription(
                 kind, topic, lambda msg, s=samples: s.append((time.time(), msg)), RECORD_QOS)
+        markers: list[tuple[float, Any]] = []
+        self.recorded[MARKERS_TOPIC] = markers
+        self.node.create_subscription(MarkerArray, MARKERS_TOPIC,
+                                      lambda msg: markers.append((time.time(), msg)),
+                                      MARKERS_QOS)
         self.state_topic, self.command_topic = scenario.state[0], scenario.command[0]
         self.model: MotionModel | None = None
         self.model_at: float | None = None
@@ -513,6 +530,10 @@ def write_recording(path: Path, outcomes: list[Outcome]) -> Path:
                                                 conv.point_to_array(msg.twist.angular)])
                         out = conv.make_twist_stamped(bag.types, stamp, msg.header.frame_id, twist)
                         bag.write(prefix + topic, conv.TWIST_STAMPED, out, seconds)
+                    elif isinstance(msg, MarkerArray):  # through CDR into rosbags' type
+                        out = bag.typestore.deserialize_cdr(serialize_message(msg),
+                                                            MARKER_ARRAY)
+                        bag.write(prefix + topic, MARKER_ARRAY, out, seconds)
                     elif isinstance(msg, JointState):
                         out = conv.make_joint_state(bag.types, stamp, msg.name, msg.position,
                                                     msg.velocity)
@@ -547,8 +568,8 @@ def format_summary(outcomes: list[Outcome]) -> str:
 
 def run_demo(output: Path, timeouts: Timeouts | None = None
              ) -> list[Outcome | TeleopOutcome]:
-    """Run every scenario, write ``output/demo_run`` (bag) and ``output/demo_planar.png``,
-    print the summary; returns the outcomes."""
+    """Run every scenario, write ``output/demo_run`` (bag), ``output/demo_planar.png`` and
+    ``output/demo_markers.png``, print the summary; returns the outcomes."""
     cases = scenarios(bundled_bags_dir())
     outcomes = [run_scenario(case, output / "demo_logs" / case.name, timeouts)
                 for case in cases]
@@ -567,6 +588,12 @@ def run_demo(output: Path, timeouts: Timeouts | None = None
             planar.motion_model,
             title=f"{planar.model} on the C strokes: robot from an unseen start",
         ))
+    markers = "not drawn: no markers of planar_seds recorded"
+    if planar.recorded.get(MARKERS_TOPIC):
+        markers = str(plot_markers(
+            output / "demo_markers.png",
+            read_marker_arrays(bag, f"/{planar.name}{MARKERS_TOPIC}"),
+            title=f"{planar.model} on the C strokes: /generator/markers (from the bag)"))
     _say("")
     _say(format_summary(outcomes))
     _say("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp")
@@ -574,5 +601,6 @@ def run_demo(output: Path, timeouts: Timeouts | None = None
     for result in [*outcomes, teleop]:
         if result.failure:
             _say(f"{result.name}: {result.failure}")
-    _say(f"recorded run: {bag}\nfigure: {figure}\nnode logs: {output / 'demo_logs'}")
+    _say(f"recorded run: {bag}\nfigure: {figure}\nmarkers: {markers}\n"
+         f"node logs: {output / 'demo_logs'}")
     return [*outcomes, teleop]

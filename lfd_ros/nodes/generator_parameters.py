@@ -16,7 +16,8 @@ from lfd_ros.nodes.parameters import Spec, in_range, one_of, subset_of
 __all__ = ["OUTPUTS", "SPECS", "STATE_SOURCES", "control_settings", "limits",
            "norm_groups", "safety_for", "validate"]
 
-OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state")
+OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state",
+           "trajectory")
 STATE_SOURCES = ("joint_state", "pose", "tf")
 STRINGS = Parameter.Type.STRING_ARRAY
 DOUBLES = Parameter.Type.DOUBLE_ARRAY
@@ -52,6 +53,28 @@ SPECS = (
     Spec("pose_frame", "base_link", "pose: frame_id of the reference pose", read_only=True),
     Spec("joint_state_topic", "~/desired_joint_states", "joint_state: desired-state topic",
          read_only=True),
+    Spec("trajectory_topic", "/joint_trajectory_controller/joint_trajectory",
+         "trajectory: trajectory_msgs/JointTrajectory topic (joint_trajectory_controller)",
+         read_only=True),
+    Spec("trajectory_horizon", 0.5, "trajectory: how far ahead each trajectory reaches, s",
+         read_only=True, check=in_range(0.0, 60.0, low_open=True)),
+    Spec("trajectory_points", 10, "trajectory: points per trajectory (every "
+         "trajectory_horizon / trajectory_points s)", read_only=True,
+         check=in_range(1, 1000)),
+    Spec("trajectory_rate_hz", 20.0, "trajectory: how often the horizon is re-sent, Hz "
+         "(apart from the control rate)", read_only=True,
+         check=in_range(0.0, 1000.0, low_open=True)),
+    Spec("trajectory_joint_names", [], "trajectory: joint order of the controller ([] = the "
+         "model's; every model joint, others held at their measured position)",
+         read_only=True, list_type=STRINGS),
+    Spec("marker_frame", "", "~/markers: frame_id of the markers ('' = pose_frame)",
+         read_only=True),
+    Spec("demonstration_bags", [], "~/markers: bags whose demonstrations are drawn (read "
+         "as the learner reads them; [] = none drawn)", read_only=True, list_type=STRINGS),
+    Spec("demonstration_topic", "", "~/markers: topic of the demonstrations in "
+         "demonstration_bags ('' = the bag's pose or point topic)", read_only=True),
+    Spec("marker_arrows_per_axis", 9, "~/markers: velocity-field arrows per axis for 2-D/3-D "
+         "dynamical systems (0 = none)", read_only=True, check=in_range(0, 50)),
     Spec("autostart", True, "start moving as soon as a model and a state are there"),
     Spec("state_timeout", 0.1, "watchdog: command zero when the state is older, s",
          check=in_range(0.0, 60.0, low_open=True)),
