@@ -23,14 +23,9 @@ Outputs (``outputs``, one or more; :mod:`lfd_ros.nodes.command_outputs`):
 velocity controllers), ``position_commands`` (the same for position controllers),
 ``twist`` (TwistStamped, MoveIt Servo), ``pose`` (PoseStamped, cartesian_controllers),
 ``joint_state`` (JointState, a desired-state monitor), ``trajectory`` (JointTrajectory
-for joint_trajectory_controller, joint-space models only: the first ``trajectory_horizon``
-s of the model's open-loop rollout from the measured state in ``trajectory_points``
-points — a fresh run for a dynamical system, a copy of the running one for a DMP, which
-continues its phase, :mod:`lfd_ros.control.horizon` — re-sent at ``trajectory_rate_hz``
-by a timer of its own, apart from the control tick; a single point holding the measured
-position with zero velocity whenever the generator holds — stale state, stop, goal
-reached, a failed tick, shutdown — since the controller would otherwise play the last
-trajectory to its end).
+for joint_trajectory_controller: a horizon of the model's rollout re-sent at
+``trajectory_rate_hz``, a holding point whenever the generator holds;
+:mod:`lfd_ros.nodes.trajectory_stream`).
 
 Safety: no NaN or inf is ever published (zero instead, logged); a watchdog commands zero
 while the state is older than ``state_timeout`` or the loop itself stalled longer; zero
@@ -42,8 +37,7 @@ model takes over from the current state and command (hot swap) within the accele
 limit. Cartesian velocities (x, y, z) are limited as a speed (norm), not per axis.
 Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
 motion, for models with x/y/z dimensions), ``~/markers`` (``visualization_msgs/MarkerArray``,
-latched, the same models: demonstrations from ``demonstration_bags``, the planned path,
-the goal, the velocity field's arrows of a 2-D/3-D dynamical system;
+latched, the same models: demonstrations, planned path, goal, field arrows;
 :mod:`lfd_ros.nodes.markers`, docs/rviz.md) and ``/diagnostics`` (achieved rate and tick
 time statistics, once a second: :mod:`lfd_ros.nodes.generator_diagnostics`,
 :mod:`lfd_ros.control.tick_statistics`). Parameters: :mod:`lfd_ros.nodes.generator_parameters`.
@@ -65,9 +59,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64MultiArray, String
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
-from lfd_ros.control.horizon import continuation, hold, rollout_horizon
 from lfd_ros.control.model_check import ModelCheckError
 from lfd_ros.control.step import ControlOutput, ControlStep, StateSample
 from lfd_ros.control.tick_statistics import TickStatistics
@@ -78,11 +70,12 @@ from lfd_ros.models.serialization import load_model, model_from_json
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
 from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
 from lfd_ros.nodes.generator_parameters import SPECS, control_settings, validate
-from lfd_ros.nodes.markers import marker_array
+from lfd_ros.nodes.markers import MarkerPublisher
 from lfd_ros.nodes.model_acceptance import control_for, reconfigure, vet_goal, vet_model
 from lfd_ros.nodes.parameters import current_values, declare
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.nodes.state_input import Extractor, StateInput
+from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 
 FloatArray = NDArray[np.float64]
 
@@ -131,16 +124,12 @@ class GeneratorNode(Node):
         self._state = StateInput(self, values["state_source"], values["state_topic"],
                                  values["base_frame"], values["tip_frame"])
         self._outputs = CommandOutputs(self, values)
-        self.trajectory_state = ""
-        self.trajectory_costs: collections.deque[float] = collections.deque(maxlen=200)
-        self._trajectory_dt = float(values["trajectory_horizon"]) / int(
-            values["trajectory_points"])
-        self._extra_extract: Extractor | None = None
-        if self._outputs.trajectory is not None:
-            self.create_timer(1.0 / float(values["trajectory_rate_hz"]), self._trajectory_tick)
-        self.scene: MarkerScene | None = None
-        self._demonstrations: dict[tuple[str, tuple[str, ...]], list[FloatArray]] = {}
-        self._markers_publisher = self.create_publisher(MarkerArray, "~/markers", MODEL_QOS)
+        self._trajectory = TrajectoryStream(
+            self, self._outputs.trajectory, self._state, values, self._sample,
+            lambda: self.model, lambda: self._control,
+            lambda: self.mode == "running" and not self.watchdog_active,
+            lambda: self._state_timeout)
+        self._markers = MarkerPublisher(self, values)
         self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
         self.create_subscription(Float64MultiArray, "~/goal", self._on_goal, 10)
         self.create_service(Trigger, "~/start", self._on_start)
@@ -169,12 +158,30 @@ class GeneratorNode(Node):
         self._state.close()
         super().destroy_node()
 
+    @property
+    def trajectory_state(self) -> str:
+        """``""``, ``moving`` or ``held``: :attr:`TrajectoryStream.state`."""
+        return self._trajectory.state
+
+    @property
+    def trajectory_costs(self) -> collections.deque[float]:
+        """s to compute and send each of the last horizons: :attr:`TrajectoryStream.costs`."""
+        return self._trajectory.costs
+
+    @property
+    def scene(self) -> MarkerScene | None:
+        """The markers' geometry, or None: :attr:`MarkerPublisher.scene`."""
+        return self._markers.scene
+
+    def _trajectory_tick(self) -> None:
+        """One trajectory tick now (:meth:`TrajectoryStream.tick`; its timer calls it too)."""
+        self._trajectory.tick()
+
     def _accept_model(self, model: MotionModel, origin: str) -> bool:
         try:
             extract, safety = vet_model(model, self._state, self._outputs, self._values,
                                         self.period)
-            if self._outputs.trajectory is not None:  # joints the model lacks: in the state?
-                self._outputs.trajectory.check(tuple(model.names_), self._state.names())
+            self._trajectory.check(model)
         except (LfdError, ValueError) as err:
             self._last_refusal = str(err)
             self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
@@ -185,12 +192,10 @@ class GeneratorNode(Node):
         control = control_for(self._control, model, safety,
                               control_settings(self._values, self.period))
         self._outputs.bind(tuple(model.names_))
-        trajectory = self._outputs.trajectory
-        self._extra_extract = (self._state.extractor(trajectory.extra_joints)
-                               if trajectory is not None and trajectory.extra_joints else None)
+        self._trajectory.bind()
         self.model, self._extract, self._control = model, extract, control
         self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from {origin}")
-        self._publish_static_markers()
+        self._markers.publish_static(model, control, self._sample)
         if self.mode == "running":
             sample = self._sample()
             if sample is not None:
@@ -352,64 +357,7 @@ class GeneratorNode(Node):
         except Exception as err:  # a zero that cannot be sent must not end the node
             self.get_logger().error(f"could not publish zero: {type(err).__name__}: {err}",
                                     throttle_duration_sec=1.0)
-        if self._outputs.trajectory is not None and self.trajectory_state != "held":
-            self._publish_hold()  # once per hold: the controller then stays there
-
-    def _extra_positions(self) -> FloatArray | None:
-        """Measured positions of the trajectory joints the model lacks (None: none)."""
-        if self._extra_extract is None or self._state.message is None:
-            return None
-        try:  # the newest message, as the state was read (its problem stays the model's)
-            return self._extra_extract(self._state.message)
-        except LfdError:
-            return None
-
-    def _publish_hold(self) -> None:
-        """A trajectory holding the measured position (the last good state when there is
-        none) with zero velocity. Never raises."""
-        output, control = self._outputs.trajectory, self._control
-        if output is None or self.model is None:
-            return
-        try:
-            sample = self._sample()
-            position = None if sample is None else sample.position
-            if position is None or not np.isfinite(position).all():
-                position = None if control is None else control.last_state
-            if position is None:
-                return  # no position to hold yet
-            output.publish(hold(position, self._trajectory_dt), self._extra_positions())
-            self.trajectory_state = "held"
-        except Exception as err:
-            self.get_logger().error(f"could not send the holding trajectory: "
-                                    f"{type(err).__name__}: {err}", throttle_duration_sec=1.0)
-
-    def _trajectory_tick(self) -> None:
-        """Every 1 / ``trajectory_rate_hz`` s: while moving on a fresh state, the horizon
-        from the measured state; else, after a horizon, the holding trajectory."""
-        output, control, model = self._outputs.trajectory, self._control, self.model
-        if output is None or control is None or model is None:
-            return
-        try:
-            started = time.perf_counter()
-            sample = self._sample()
-            fresh = (sample is not None
-                     and time.monotonic() - sample.time <= self._state_timeout
-                     and np.isfinite(sample.position).all())
-            if self.mode == "running" and not self.watchdog_active and fresh:
-                assert sample is not None
-                horizon = rollout_horizon(model, sample.position, self._trajectory_dt,
-                                          int(self._values["trajectory_points"]),
-                                          goal=control.goal,
-                                          runner=continuation(control.runner))
-                output.publish(horizon, self._extra_positions())
-                self.trajectory_state = "moving"
-                self.trajectory_costs.append(time.perf_counter() - started)
-            elif self.trajectory_state == "moving":
-                self._publish_hold()
-        except Exception as err:  # e.g. the model failed: hold
-            self.get_logger().error(f"trajectory failed ({type(err).__name__}: {err}): "
-                                    f"holding", throttle_duration_sec=1.0)
-            self._publish_hold()
+        self._trajectory.hold_once()  # once per hold: the controller then stays there
 
     def _publish_preview(self, state: FloatArray) -> None:
         """``~/path`` and the markers' planned path from ``state``."""
@@ -419,52 +367,7 @@ class GeneratorNode(Node):
             self._path_publisher.publish(path_preview(
                 self.model, state, self.period, self._values["pose_frame"],
                 self.get_clock().now().to_msg(), goal=goal, positions=positions))
-            if self.scene is not None:
-                self.scene = self.scene.with_path(positions, tuple(self.model.names_), goal)
-                self._publish_markers()
-
-    def _demonstrations_of(self, model: MotionModel) -> list[FloatArray]:
-        """The demonstrations of ``demonstration_bags`` in the model's dimensions, read as
-        the learner reads them for its model type (once per type and dimensions)."""
-        bags = tuple(b for b in self._values["demonstration_bags"] if b)
-        if not bags:
-            return []
-        kind = str(model.to_dict().get("type", "dmp"))
-        key = (kind, tuple(model.names_))
-        if key not in self._demonstrations:
-            from lfd_ros.pipeline import FitConfig, read
-
-            topic = self._values["demonstration_topic"] or None
-            try:
-                demos = read(FitConfig(bags=bags, topic=topic, dims=key[1], model=kind))
-                self._demonstrations[key] = [d.positions for d in demos]
-            except (LfdError, ValueError, OSError) as err:
-                self.get_logger().error(f"demonstration_bags: {err}; none drawn")
-                self._demonstrations[key] = []
-        return self._demonstrations[key]
-
-    def _publish_static_markers(self) -> None:
-        """The latched markers of a new model (none for a joint-space model)."""
-        model, control = self.model, self._control
-        if model is None or control is None or not draws_markers(model.names_):
-            self.scene = None
-            return
-        try:
-            sample = self._sample()
-            around = [] if sample is None else [sample.position]
-            self.scene = MarkerScene.static(
-                model, self._demonstrations_of(model), goal=control.goal,
-                arrows=int(self._values["marker_arrows_per_axis"]) > 1,
-                per_axis=max(2, int(self._values["marker_arrows_per_axis"])), around=around)
-            self._publish_markers()
-        except Exception as err:  # markers are a view: never refuse a model for them
-            self.get_logger().error(f"markers: {type(err).__name__}: {err}")
-
-    def _publish_markers(self) -> None:
-        if self.scene is not None:
-            frame = self._values["marker_frame"] or self._values["pose_frame"]
-            self._markers_publisher.publish(
-                marker_array(self.scene, frame, self.get_clock().now().to_msg()))
+            self._markers.update_path(positions, self.model.names_, goal)
 
     def statistics(self) -> dict[str, float]:
         """Rate, tick times, delay and speed over the last 5 s (``TickStatistics.summary``)."""

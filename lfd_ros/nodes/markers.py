@@ -14,20 +14,35 @@ namespace           type         what
 Every message carries the whole scene (a ``DELETEALL`` first, so markers of an earlier
 model go away), on a latched (transient-local) topic: a late subscriber, RViz started
 after the generator, or a bag recorder still gets everything.
+
+:class:`MarkerPublisher` publishes them for the generator, for models with x/y(/z)
+dimensions (none for a joint-space model): on each new model the latched scene —
+demonstrations from ``demonstration_bags`` (read as the learner reads them for the model's
+type, once per type and dimensions), the goal, the velocity field's arrows of a 2-D/3-D
+dynamical system (``marker_arrows_per_axis``) — then, whenever the path is planned again,
+the scene with the planned path. Markers are a view: their failure is logged, never
+refuses a model. docs/rviz.md shows them in RViz.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import Point
+from numpy.typing import ArrayLike, NDArray
+from rclpy.node import Node
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from lfd_ros.evaluation.visualization import MarkerScene
+from lfd_ros.control.step import ControlStep, StateSample
+from lfd_ros.errors import LfdError
+from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
+from lfd_ros.models.base import MotionModel
+from lfd_ros.nodes.qos import MODEL_QOS
 
-__all__ = ["NAMESPACES", "marker_array"]
+__all__ = ["NAMESPACES", "MarkerPublisher", "marker_array"]
 
 NAMESPACES = ("demonstrations", "planned_path", "goal", "velocity_field")
 _COLOURS = {
@@ -77,3 +92,70 @@ def marker_array(scene: MarkerScene, frame: str, stamp: Any, line_width: float =
         arrow.scale.x, arrow.scale.y, arrow.scale.z = arrow_shaft, 2 * arrow_shaft, 3 * arrow_shaft
         markers.append(arrow)
     return MarkerArray(markers=markers)
+
+
+class MarkerPublisher:
+    """``node``'s latched ``~/markers``; see the module docstring. ``values``: the node's
+    (read-only) marker parameters, ``pose_frame`` among them.
+
+    Public state: ``scene`` (the markers' geometry, or None: no model, or one not drawn).
+    """
+
+    def __init__(self, node: Node, values: Mapping[str, Any]) -> None:
+        self._node = node
+        self._frame = str(values["marker_frame"] or values["pose_frame"])
+        self._bags = tuple(b for b in values["demonstration_bags"] if b)
+        self._topic = values["demonstration_topic"] or None
+        self._arrows_per_axis = int(values["marker_arrows_per_axis"])
+        self.scene: MarkerScene | None = None
+        self._demonstrations: dict[tuple[str, tuple[str, ...]], list[NDArray[np.float64]]] = {}
+        self._publisher = node.create_publisher(MarkerArray, "~/markers", MODEL_QOS)
+
+    def _demonstrations_of(self, model: MotionModel) -> list[NDArray[np.float64]]:
+        """The demonstrations of ``demonstration_bags`` in the model's dimensions, read as
+        the learner reads them for its model type (once per type and dimensions)."""
+        if not self._bags:
+            return []
+        kind = str(model.to_dict().get("type", "dmp"))
+        key = (kind, tuple(model.names_))
+        if key not in self._demonstrations:
+            from lfd_ros.pipeline import FitConfig, read
+
+            try:
+                demos = read(FitConfig(bags=self._bags, topic=self._topic, dims=key[1],
+                                       model=kind))
+                self._demonstrations[key] = [d.positions for d in demos]
+            except (LfdError, ValueError, OSError) as err:
+                self._node.get_logger().error(f"demonstration_bags: {err}; none drawn")
+                self._demonstrations[key] = []
+        return self._demonstrations[key]
+
+    def publish_static(self, model: MotionModel | None, control: ControlStep | None,
+                       sample: Callable[[], StateSample | None]) -> None:
+        """The latched markers of a new model (none for a joint-space model); ``sample``
+        gives the state the arrows are drawn around. Never raises."""
+        if model is None or control is None or not draws_markers(model.names_):
+            self.scene = None
+            return
+        try:
+            state = sample()
+            around = [] if state is None else [state.position]
+            self.scene = MarkerScene.static(
+                model, self._demonstrations_of(model), goal=control.goal,
+                arrows=self._arrows_per_axis > 1, per_axis=max(2, self._arrows_per_axis),
+                around=around)
+            self._publish()
+        except Exception as err:  # markers are a view: never refuse a model for them
+            self._node.get_logger().error(f"markers: {type(err).__name__}: {err}")
+
+    def update_path(self, positions: ArrayLike, names: Sequence[str],
+                    goal: ArrayLike | None) -> None:
+        """The scene with the path planned again (``positions`` in ``names``), if drawn."""
+        if self.scene is not None:
+            self.scene = self.scene.with_path(positions, tuple(names), goal)
+            self._publish()
+
+    def _publish(self) -> None:
+        if self.scene is not None:
+            self._publisher.publish(
+                marker_array(self.scene, self._frame, self._node.get_clock().now().to_msg()))
