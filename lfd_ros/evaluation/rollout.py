@@ -69,7 +69,9 @@ def reproduce(
     return np.arange(len(path)) * dt, path, done
 
 
-def _thin(path: FloatArray, most: int) -> FloatArray:
+def thin(path: FloatArray, most: int) -> FloatArray:
+    """Every ``ceil(T / most)``-th sample of ``path`` (T, D), and the last: at most about
+    ``most`` samples, both ends kept (for an affordable exact DTW)."""
     step = max(1, int(np.ceil(len(path) / most)))
     return np.vstack([path[::step], path[-1:]]) if (len(path) - 1) % step else path[::step]
 
@@ -82,6 +84,6 @@ def reproduction_error(model: MotionModel, demos: DemonstrationSet, *, most: int
     for demo in demos:
         _, path, _ = reproduce(model, demo.start, demo.duration / (demo.n_samples - 1),
                                max_duration=3.0 * demo.duration)
-        a, b = _thin(path, most), _thin(demo.positions, most)
+        a, b = thin(path, most), thin(demo.positions, most)
         errors.append(dtw_distance(a, b) / max(len(a), len(b)))
     return float(np.mean(errors))

@@ -81,8 +81,7 @@ from numpy.typing import NDArray
 
 from lfd_ros.data.demonstration import DemonstrationSet
 from lfd_ros.evaluation import metrics
-from lfd_ros.evaluation.rollout import _thin as thin
-from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.evaluation.rollout import reproduce, thin
 from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 

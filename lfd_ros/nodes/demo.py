@@ -38,7 +38,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import rclpy
@@ -348,9 +348,15 @@ def _state_vector(msg: Any) -> np.ndarray:
     return np.asarray(msg.position, dtype=np.float64)
 
 
-def _wait(observer: Observer, children: Sequence[NodeProcess], condition: Callable[[], bool],
-          timeout: float, report: Callable[[], None] | None = None,
-          every: float = 1.0) -> bool:
+class Spinning(Protocol):
+    """What :func:`wait_until` spins: an :class:`Observer` or the tele_coop session."""
+
+    def spin_once(self, timeout: float = 0.05) -> None: ...
+
+
+def wait_until(observer: Spinning, children: Sequence[NodeProcess],
+               condition: Callable[[], bool], timeout: float,
+               report: Callable[[], None] | None = None, every: float = 1.0) -> bool:
     """Spin the observer until ``condition()`` (True) or ``timeout`` s (False), calling
     ``report()`` every ``every`` s; raise :class:`ScenarioFailedError` when a node exits."""
     now = time.monotonic()
@@ -383,13 +389,13 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
         return "\n".join(f"    | {line}" for line in nodes[node].tail(lines) or ["(no output)"])
 
     _say(f"  fitting {scenario.what_is_fitted()} …")
-    if not _wait(observer, children, lambda: observer.model is not None, timeouts.fit,
+    if not wait_until(observer, children, lambda: observer.model is not None, timeouts.fit,
                  lambda: _say(f"  … fitting ({time.monotonic() - started:.0f} s)"), every=10.0):
         reason = observer.model_error or f"no model within {timeouts.fit:g} s"
         raise ScenarioFailedError(f"learner: {reason}; its last lines:\n{tail('learner')}")
     assert observer.model is not None and observer.model_at is not None
     model = observer.model
-    _wait(observer, children, lambda: observer.summary is not None, 5.0)
+    wait_until(observer, children, lambda: observer.summary is not None, 5.0)
     fit_time = observer.fit_time()
     names = model.names_
     dimensions = ", ".join(names) if len(names) <= 3 else f"{names[0]} … {names[-1]}"
@@ -398,7 +404,7 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
 
     # The demo starts the motion (generator autostart off) once it sees the state and the
     # command publisher, so the time to converge counts from the motion's first command.
-    if not _wait(observer, children, lambda: observer.observing() and observer.try_start()
+    if not wait_until(observer, children, lambda: observer.observing() and observer.try_start()
                  and observer.first_command_at is not None, timeouts.start):
         states = len(observer.recorded[scenario.state[0]])
         raise ScenarioFailedError(
@@ -414,11 +420,11 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
         if distance is not None:
             _say(f"  moving: distance to the target {distance:.3f} {scenario.unit}")
 
-    reached = _wait(observer, children, lambda: observer.done_at is not None, timeouts.motion,
+    reached = wait_until(observer, children, lambda: observer.done_at is not None, timeouts.motion,
                     report)
     # The last state, and statistics the generator published after the goal (once a second).
     settle = time.monotonic()
-    _wait(observer, children, lambda: time.monotonic() - settle > 0.3 and (
+    wait_until(observer, children, lambda: time.monotonic() - settle > 0.3 and (
         observer.statistics_at or 0.0) > settle, 3.0)
     final_error = _number(observer.distance(), ".2e")
     if not reached:

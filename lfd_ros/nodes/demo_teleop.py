@@ -43,7 +43,7 @@ from std_srvs.srv import Trigger
 from lfd_ros.errors import LfdError
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.serialization import model_from_json
-from lfd_ros.nodes.demo import observer_node
+from lfd_ros.nodes.demo import ScenarioFailedError, observer_node, wait_until
 from lfd_ros.nodes.launch import NodeProcess, stop_all
 from lfd_ros.nodes.qos import MODEL_QOS
 
@@ -151,14 +151,10 @@ class TeleopOutcome:
         return self.errors[1.0][0] < self.errors[0.0][0]
 
 
-class TeleopFailedError(Exception):
-    """The scenario cannot go on; the message says why."""
-
-
 class _Session:
     """This process's one node: the child's target and the slave's state, the learner's
     model, and blocking calls of the nodes' services and parameters (each with a
-    timeout, raising :class:`TeleopFailedError`)."""
+    timeout, raising :class:`~lfd_ros.nodes.demo.ScenarioFailedError`)."""
 
     def __init__(self, domain_id: int, children: Sequence[NodeProcess]) -> None:
         self.children = list(children)
@@ -197,24 +193,21 @@ class _Session:
         if isinstance(model, AssistanceModel):
             self.model, self.model_at = model, time.monotonic()
 
+    def spin_once(self, timeout: float = 0.05) -> None:
+        """Serve the subscriptions for up to ``timeout`` s."""
+        self.executor.spin_once(timeout_sec=timeout)
+
     def spin_for(self, seconds: float) -> None:
         self.wait(lambda: False, seconds, quiet=True)
 
     def wait(self, condition: Callable[[], bool], timeout: float, what: str = "",
              quiet: bool = False) -> bool:
-        """Spin until ``condition()`` or ``timeout`` s; a node that exits raises; on
-        timeout raise (naming ``what``) unless ``quiet``."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            for child in self.children:
-                if child.returncode is not None:
-                    raise TeleopFailedError(child.describe_exit())
-            if time.monotonic() >= deadline:
-                if quiet:
-                    return False
-                raise TeleopFailedError(f"{what}: not within {timeout:g} s")
-            self.executor.spin_once(timeout_sec=0.02)
-        return True
+        """Spin until ``condition()`` or ``timeout`` s (:func:`~lfd_ros.nodes.demo.
+        wait_until`: a node that exits raises); on timeout raise (naming ``what``) unless
+        ``quiet``."""
+        if wait_until(self, self.children, condition, timeout) or quiet:
+            return True
+        raise ScenarioFailedError(f"{what}: not within {timeout:g} s")
 
     def call(self, service: str, request: Any = None, kind: Any = Trigger,
              timeout: float = 20.0) -> Any:
@@ -227,7 +220,7 @@ class _Session:
         self.wait(future.done, timeout, f"the response of {service}")
         response = future.result()
         if kind is Trigger and not response.success:
-            raise TeleopFailedError(f"{service} refused: {response.message}")
+            raise ScenarioFailedError(f"{service} refused: {response.message}")
         return response
 
     def set_parameters(self, node: str, **values: Any) -> None:
@@ -236,7 +229,7 @@ class _Session:
         response = self.call(f"/{node}/set_parameters", request, SetParameters)
         for name, result in zip(values, response.results):
             if not result.successful:
-                raise TeleopFailedError(f"{node}: {name} refused: {result.reason}")
+                raise ScenarioFailedError(f"{node}: {name} refused: {result.reason}")
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -294,7 +287,7 @@ def _assisted_runs(session: _Session, say: Callable[[str], None]
         session.call("/child/stop")
         distances, session.distances = session.distances, None
         if len(distances) < 50:
-            raise TeleopFailedError(f"only {len(distances)} targets of the child observed")
+            raise ScenarioFailedError(f"only {len(distances)} targets of the child observed")
         errors[gain] = (float(np.mean(distances)), float(np.max(distances)))
         what = "the child alone" if gain == 0.0 else f"assistance_gain {gain:g}"
         say(f"  {what}: distance to the motion mean {errors[gain][0]:.4f} rad, max "
@@ -341,7 +334,7 @@ def run_teleop_scenario(logs: Path, env: dict[str, str], domain_id: int,
         outcome.errors = _assisted_runs(session, say)
         if not outcome.reached:
             outcome.failure = "the assisted child was not closer to the motion than alone"
-    except TeleopFailedError as err:
+    except ScenarioFailedError as err:
         say(f"  failed: {err}")
         outcome.failure = str(err).splitlines()[0]
     finally:

@@ -39,6 +39,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from lfd_ros.control.step import ControlStep, StateSample
 from lfd_ros.errors import LfdError
 from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
+from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.qos import MODEL_QOS
 
@@ -116,7 +117,8 @@ class MarkerPublisher:
         the learner reads them for its model type (once per type and dimensions)."""
         if not self._bags:
             return []
-        kind = str(model.to_dict().get("type", "dmp"))
+        model_type = registry.for_class(type(model))
+        kind = model_type.name if model_type is not None else registry.DEFAULT_MODEL
         key = (kind, tuple(model.names_))
         if key not in self._demonstrations:
             from lfd_ros.pipeline import FitConfig, read

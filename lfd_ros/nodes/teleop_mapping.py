@@ -163,6 +163,9 @@ class TeleopMappingNode(Node):
         self._command = self.create_publisher(command_type, values["command_topic"],
                                               COMMAND_QOS)
         self._feedback = self.create_publisher(feedback_type, feedback_topic, COMMAND_QOS)
+        #: Assistance mode's force on the master (joint space): zero, built once.
+        self._master_zero = Float64MultiArray(
+            data=conv.float64_sequence(np.zeros(len(values["master_joints"]))))
         self.create_service(Trigger, "~/enable", self._on_enable)
         self.create_service(Trigger, "~/disable", self._on_disable)
         self.create_service(Trigger, "~/stop", self._on_stop)
@@ -416,9 +419,7 @@ class TeleopMappingNode(Node):
     def _publish_assistance(self, output: AssistanceOutput) -> None:
         if output.command is not None:
             self._command.publish(Float64MultiArray(data=conv.float64_sequence(output.command)))
-        master_size = len(self._values["master_joints"])
-        self._feedback.publish(Float64MultiArray(data=conv.float64_sequence(
-            np.zeros(master_size))))
+        self._feedback.publish(self._master_zero)
         if self.recorder.recording and output.reference is not None:
             self._record_channels(output.reference, output.force)
 
