@@ -54,6 +54,7 @@ setup(
             "lfd = lfd_ros.cli:main",
             "learner = lfd_ros.nodes.learner:main",
             "generator = lfd_ros.nodes.generator:main",
+            "managed_generator = lfd_ros.nodes.managed_generator:main",
             "sim_robot = lfd_ros.nodes.sim_robot:main",
             "teleop_mapping = lfd_ros.nodes.teleop_mapping:main",
             "scripted_human = lfd_ros.nodes.scripted_human:main",

@@ -69,7 +69,7 @@ def test_short_or_empty_joint_state_is_refused_with_zero_and_the_node_lives_on(
     count = len(commands.messages)  # the node still ticks: zero keeps coming
     assert ros.spin_until(robot.publishing(lambda: len(commands.messages) > count + 5), 30)
     assert not commands.values()[-5:].any()
-    generator.on_shutdown()  # the zero on shutdown does not read the bad message
+    generator.on_exit()  # the zero on shutdown does not read the bad message
     assert ros.spin_until(lambda: len(commands.messages) > count + 6, 30)
     robot.message = JointState(name=ARM, position=list(ARM_START))  # a good one again
     assert ros.spin_until(robot.publishing(lambda: commands.values()[-1].any()), 30)

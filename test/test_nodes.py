@@ -318,7 +318,7 @@ def test_stop_and_shutdown_publish_zero(ros: RosHarness) -> None:
     assert len(commands.messages) == count  # stopped: nothing more is sent
     assert ros.call(ros.node("operator2"), Trigger, "/generator/start").success
     assert ros.spin_until(lambda: commands.values()[-1].any(), 10)
-    generator.on_shutdown()
+    generator.on_exit()
     assert ros.spin_until(lambda: not commands.values()[-1].any(), 10)
 
 

@@ -38,6 +38,7 @@ from lfd_ros.nodes import (
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.harness import RosHarness
 from lfd_ros.nodes.learner import LearnerNode
+from lfd_ros.nodes.managed_generator import ManagedGeneratorNode
 from lfd_ros.nodes.parameters import (
     OneOf,
     Range,
@@ -60,7 +61,12 @@ NODES: dict[str, tuple[Any, tuple[Spec, ...]]] = {
     "sim_robot": (SimRobotNode, sim_robot.SPECS),
     "teleop_mapping": (TeleopMappingNode, teleop_parameters.SPECS),
     "scripted_human": (ScriptedHumanNode, scripted_human.SPECS),
+    "managed_generator": (ManagedGeneratorNode, generator_parameters.SPECS),
 }
+
+#: A table entry whose node is named (and configured) as another: the managed generator
+#: is the node ``generator`` and reads config/generator.yaml.
+NODE_NAME = {"managed_generator": "generator"}
 
 #: Parameters rclpy declares on every node.
 BUILTIN = {"use_sim_time", "start_type_description_service"}
@@ -152,6 +158,7 @@ def same_value(yaml: Parameter, spec: Spec) -> bool:
 @pytest.mark.parametrize("node", sorted(NODES))
 def test_descriptors_show_what_the_yaml_documents(ros: RosHarness, node: str) -> None:
     factory, specs = NODES[node]
+    node = NODE_NAME.get(node, node)
     path = CONFIG / f"{node}.yaml"
     values = yaml_values(path)
     comments = yaml_comments(path)

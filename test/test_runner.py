@@ -20,7 +20,7 @@ from lfd_ros.nodes.qos import COMMAND_QOS
 from lfd_ros.nodes.runner import DEFAULT_TRANSPORTS, TRANSPORT_VARIABLE, configure_transport
 
 #: After the first signal, the same signal again at these times (s): the generator takes
-#: some 0.3 s to shut down, so later ones land in on_shutdown, destroy_node, rclpy's
+#: some 0.3 s to shut down, so later ones land in on_exit, destroy_node, rclpy's
 #: shutdown or the interpreter's exit.
 REPEATS_S = (0.02, 0.05, 0.1, 0.2, 0.4)
 

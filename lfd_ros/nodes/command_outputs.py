@@ -290,7 +290,8 @@ class CommandOutputs:
     Parameters
     ----------
     node : rclpy.node.Node
-        Creates the publishers; its clock stamps the stamped outputs.
+        Creates the publishers (lifecycle publishers on a lifecycle node: they send only
+        while it is active); its clock stamps the stamped outputs.
     values : dict
         The generator's parameter values (``outputs``, the topics, ``controller_joints``,
         ``twist_frame``, ``pose_frame``, ``trajectory_joint_names``).
@@ -304,17 +305,19 @@ class CommandOutputs:
     def __init__(self, node: Node, values: dict[str, Any]) -> None:
         self.controller_joints = tuple(values["controller_joints"])
         self._clock = node.get_clock()
+        # A lifecycle node's command publishers send only while it is active.
+        create = getattr(node, "create_lifecycle_publisher", node.create_publisher)
         self.trajectory: TrajectoryOutput | None = None
         if "trajectory" in values["outputs"]:
             self.trajectory = TrajectoryOutput(
-                node.create_publisher(JointTrajectory, values["trajectory_topic"], COMMAND_QOS),
+                create(JointTrajectory, values["trajectory_topic"], COMMAND_QOS),
                 tuple(values.get("trajectory_joint_names", ())), self._clock)
         self.names = tuple(n for n in values["outputs"] if n != "trajectory")
         self._frames = {"twist": values["twist_frame"], "pose": values["pose_frame"]}
         self._outputs: list[Any] = []
         for name in self.names:
             kind, topic = OUTPUT_TYPES[name]
-            publisher = node.create_publisher(kind, values[topic], COMMAND_QOS)
+            publisher = create(kind, values[topic], COMMAND_QOS)
             if name in ("velocity_commands", "position_commands"):
                 output: Any = _MultiArrayOutput(publisher, self.controller_joints,
                                                 from_reference=name == "position_commands")

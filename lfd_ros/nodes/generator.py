@@ -41,6 +41,11 @@ latched, the same models: demonstrations, planned path, goal, field arrows;
 :mod:`lfd_ros.nodes.markers`, docs/rviz.md) and ``/diagnostics`` (achieved rate and tick
 time statistics, once a second: :mod:`lfd_ros.nodes.generator_diagnostics`,
 :mod:`lfd_ros.control.tick_statistics`). Parameters: :mod:`lfd_ros.nodes.generator_parameters`.
+
+This node is configured and active from its start (executable ``generator``). The same
+generator under the ROS 2 node lifecycle (configure, activate, deactivate, cleanup), for
+stacks with a lifecycle manager: :mod:`lfd_ros.nodes.managed_generator` (executable
+``managed_generator``), which builds and releases what :meth:`GeneratorNode._build` makes.
 """
 
 from __future__ import annotations
@@ -72,12 +77,14 @@ from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
 from lfd_ros.nodes.generator_parameters import SPECS, control_settings, validate
 from lfd_ros.nodes.markers import MarkerPublisher
 from lfd_ros.nodes.model_acceptance import control_for, reconfigure, vet_goal, vet_model
-from lfd_ros.nodes.parameters import current_values, declare
+from lfd_ros.nodes.parameters import check_values, current_values, declare
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.nodes.state_input import Extractor, StateInput
 from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 
 FloatArray = NDArray[np.float64]
+#: The parameter fixing the loop's period, checked when the parameters are declared.
+RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -99,7 +106,8 @@ class GeneratorNode(Node):
     """Runs a :class:`~lfd_ros.models.base.MotionModel`; see the module docstring.
 
     Public state: ``model`` (accepted, or None); ``mode`` (``idle``: autostart may begin,
-    ``running``, ``done``: goal reached, ``stopped``: by ~/stop, only ~/start moves again);
+    ``running``, ``done``: goal reached, ``stopped``: by ~/stop, only ~/start moves again; a
+    managed generator outside its active state: ``unconfigured``, ``inactive``, ``finalized``);
     ``watchdog_active``, ``hold_reason`` (zero is held, and why); ``nonfinite_count``
     (NaN/inf results rejected); ``failed_ticks`` (ticks that raised, turned into zero);
     ``trajectory_state`` (``""`` before any, ``moving``: the last trajectory sent was a
@@ -109,7 +117,18 @@ class GeneratorNode(Node):
 
     def __init__(self, node_name: str = "generator", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        values = declare(self, SPECS, validate)
+        try:
+            self._declare_parameters(check=True)
+            self._build()
+        except Exception:
+            self.destroy_node()  # a half-made node must not linger in its context
+            raise
+
+    def _declare_parameters(self, check: bool) -> None:
+        """Declare the parameters (``check``: refuse invalid values now, ValueError) and set
+        the state every generator has before it is built."""
+        values = declare(self, SPECS, validate, check=check)
+        check_values(RATE_SPECS, values)  # the loop's period is needed before any build
         self.rate_hz = float(values["rate_hz"])
         self.period = 1.0 / self.rate_hz
         self.model: MotionModel | None = None
@@ -121,6 +140,22 @@ class GeneratorNode(Node):
         self.nonfinite_count = self.failed_ticks = 0
         self._last_refusal = self._hold_status = ""
         self._statistics = TickStatistics(window=max(10, int(5 * self.rate_hz)))
+        self._active = True  # may command (a managed generator: only while active)
+        self._state: StateInput | None = None
+        self._trajectory: TrajectoryStream | None = None
+        self._markers: MarkerPublisher | None = None
+        self._timer: Any = None
+        self._timer_ticks = True  # False once detach_control_timer handed the tick out
+
+    def _build(self) -> None:
+        """Create the inputs, outputs, services and timers, and load ``model_file``.
+
+        Raises
+        ------
+        LfdError, ValueError
+            ``model_file`` cannot be read or its model is refused (with the reason).
+        """
+        values = self._values
         self._state = StateInput(self, values["state_source"], values["state_topic"],
                                  values["base_frame"], values["tip_frame"])
         self._outputs = CommandOutputs(self, values)
@@ -137,7 +172,8 @@ class GeneratorNode(Node):
         self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
         self._path_publisher = self.create_publisher(Path, "~/path", MODEL_QOS)
         self._diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._timer: Any = self.create_timer(self.period, self._tick)
+        if self._timer_ticks:
+            self._timer = self.create_timer(self.period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         if values["model_file"]:
             model = load_model(values["model_file"])  # a bad file stops the node at start
@@ -155,23 +191,26 @@ class GeneratorNode(Node):
 
     def destroy_node(self) -> None:
         """Destroy the node and its state reader."""
-        self._state.close()
+        state = getattr(self, "_state", None)  # None also when construction failed early
+        if state is not None:
+            state.close()
+            self._state = None
         super().destroy_node()
 
     @property
     def trajectory_state(self) -> str:
         """``""``, ``moving`` or ``held``: :attr:`TrajectoryStream.state`."""
-        return self._trajectory.state
+        return self._trajectory.state if self._trajectory is not None else ""
 
     @property
     def trajectory_costs(self) -> collections.deque[float]:
         """s to compute and send each of the last horizons: :attr:`TrajectoryStream.costs`."""
-        return self._trajectory.costs
+        return self._trajectory.costs if self._trajectory is not None else collections.deque()
 
     @property
     def scene(self) -> MarkerScene | None:
         """The markers' geometry, or None: :attr:`MarkerPublisher.scene`."""
-        return self._markers.scene
+        return self._markers.scene if self._markers is not None else None
 
     def _trajectory_tick(self) -> None:
         """One trajectory tick now (:meth:`TrajectoryStream.tick`; its timer calls it too)."""
@@ -256,6 +295,8 @@ class GeneratorNode(Node):
         return StateSample(position, self._state.measured_at)
 
     def _begin(self) -> tuple[bool, str]:
+        if not self._active:
+            return False, "not active (lifecycle state inactive): activate the node first"
         if self.model is None or self._control is None:
             return False, "no model yet"
         sample, now = self._sample(), time.monotonic()
@@ -269,7 +310,10 @@ class GeneratorNode(Node):
         return True, "started"
 
     def stop(self) -> None:
-        """Stop the motion and command zero; only ``~/start`` moves again."""
+        """Stop the motion and command zero; only ``~/start`` moves again (nothing to stop
+        while a managed generator is not active)."""
+        if not self._active:
+            return
         self.mode = "stopped"
         self._publish_zero()
 
@@ -277,12 +321,13 @@ class GeneratorNode(Node):
         """Remove the node's control timer and return the tick callback, for a
         :class:`~lfd_ros.nodes.deadline.DeadlineLoop` to call every ``self.period`` s (what
         the ``generator`` executable does: its ticks then keep to absolute deadlines)."""
+        self._timer_ticks = False
         if self._timer is not None:
             self.destroy_timer(self._timer)
             self._timer = None
         return self._tick
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         """Command zero before the node goes away (called by the executable)."""
         self._publish_zero()
 
@@ -301,7 +346,7 @@ class GeneratorNode(Node):
         started = time.perf_counter()
         now = time.monotonic()
         control = self._control
-        if control is None or (self.mode != "running" and not (
+        if control is None or not self._active or (self.mode != "running" and not (
                 self.mode == "idle" and self._autostart and self._begin()[0])):
             return
         output = control.tick(self._sample(), now)
@@ -342,8 +387,9 @@ class GeneratorNode(Node):
     def _publish_zero(self, zero: FloatArray | None = None) -> None:
         """Zero velocity on every velocity-type output (``zero``, (D,), or the control
         step's stop); position-type outputs hold the last good state (silent before there
-        is one). Never reads the state, never raises."""
-        if self.model is None:
+        is one); nothing while a managed generator is not active. Never reads the state,
+        never raises."""
+        if self.model is None or not self._active:
             return
         control = self._control
         try:

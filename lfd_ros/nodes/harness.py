@@ -42,6 +42,7 @@ class RosHarness:
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
+        self._manager: Node | None = None  # change_state's client node
 
     def add(self, factory: Callable[..., NodeT], *args: Any, **kwargs: Any) -> NodeT:
         """Create a node in this harness's context and spin it with the others."""
@@ -83,16 +84,40 @@ class RosHarness:
              timeout: float = 30.0) -> Any:
         """Call a service from ``node`` and spin until the response (None on timeout)."""
         client = node.create_client(service_type, name)
-        if not self.spin_until(client.service_is_ready, timeout):
-            return None
-        future = client.call_async(request if request is not None else service_type.Request())
-        self.spin_until(future.done, timeout)
-        return future.result() if future.done() else None
+        try:
+            if not self.spin_until(client.service_is_ready, timeout):
+                return None
+            future = client.call_async(request if request is not None
+                                       else service_type.Request())
+            self.spin_until(future.done, timeout)
+            return future.result() if future.done() else None
+        finally:
+            node.destroy_client(client)
+
+    def change_state(self, node_name: str, transition: str, timeout: float = 30.0) -> bool | None:
+        """Drive a lifecycle node as a lifecycle manager does: call its
+        ``<node_name>/change_state`` service with the transition ``transition`` (its label:
+        ``configure``, ``activate``, ``deactivate``, ``cleanup``, ``shutdown``).
+
+        Returns
+        -------
+        bool or None
+            Whether the transition succeeded; None when no answer came within ``timeout`` s.
+        """
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        if self._manager is None:
+            self._manager = self.node("lifecycle_manager")
+        response = self.call(self._manager, ChangeState, f"{node_name}/change_state",
+                             ChangeState.Request(transition=Transition(label=transition)),
+                             timeout)
+        return None if response is None else bool(response.success)
 
     def shutdown(self) -> None:
         """Destroy the nodes, shut the context down and free the domain id."""
         for node in self.nodes:
-            shutdown = getattr(node, "on_shutdown", None)
+            shutdown = getattr(node, "on_exit", None)
             if callable(shutdown) and self.context.ok():
                 shutdown()
         self.executor.shutdown(timeout_sec=1.0)

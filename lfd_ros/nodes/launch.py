@@ -4,7 +4,8 @@ The child side, one node executable by name from the installed package::
 
     python -m lfd_ros.nodes.launch generator --ros-args -p rate_hz:=200.0
 
-runs what the console script ``generator`` runs (``learner``, ``generator``, ``sim_robot``,
+runs what the console script ``generator`` runs (``learner``, ``generator``,
+``managed_generator``, ``sim_robot``,
 ``teleop_mapping``, ``scripted_human``).
 ``--stop-with PID`` makes the node stop (SIGTERM, a clean stop) when the process ``PID``
 that started it dies, even by SIGKILL (Linux), so no node outlives ``lfd demo``.
@@ -33,6 +34,7 @@ from typing import IO, Any
 NODES = {
     "learner": "lfd_ros.nodes.learner",
     "generator": "lfd_ros.nodes.generator",
+    "managed_generator": "lfd_ros.nodes.managed_generator",
     "sim_robot": "lfd_ros.nodes.sim_robot",
     "teleop_mapping": "lfd_ros.nodes.teleop_mapping",
     "scripted_human": "lfd_ros.nodes.scripted_human",

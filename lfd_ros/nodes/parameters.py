@@ -202,16 +202,36 @@ def _show_ranges(node: Node, shown: dict[str, ParameterDescriptor]) -> None:
     node.describe_parameter = describe_parameter  # type: ignore[method-assign]
 
 
+def check_values(specs: Sequence[Spec], values: dict[str, Any],
+                 validate: Callable[[dict[str, Any]], None] | None = None) -> None:
+    """Run each spec's check on ``values`` and then ``validate(values)``.
+
+    Raises
+    ------
+    ValueError
+        The first value refused, ``parameter <name> <reason>``, or ``validate``'s reason.
+    """
+    for spec in specs:
+        reason = spec.check(values[spec.name]) if spec.check else None
+        if reason:
+            raise ValueError(f"parameter {spec.name} {reason}")
+    if validate is not None:
+        validate(values)
+
+
 def declare(
     node: Node,
     specs: Sequence[Spec],
     validate: Callable[[dict[str, Any]], None] | None = None,
+    check: bool = True,
 ) -> dict[str, Any]:
     """Declare ``specs`` on ``node``; return their values (overrides applied).
 
     ``validate(values)`` gets the whole would-be configuration on every set request and
     raises ``ValueError`` to refuse it. The descriptors carry each spec's description,
     read-only flag and its check's constraints and range (:func:`descriptor_of`).
+    ``check``: also check the declared values now (:func:`check_values`, raising
+    ``ValueError``); a lifecycle node passes False and checks them when it is configured.
     """
     by_name = {spec.name: spec for spec in specs}
     ranged: dict[str, ParameterDescriptor] = {}
@@ -228,12 +248,8 @@ def declare(
             node.declare_parameter(spec.name, spec.default, descriptor)
     _show_ranges(node, ranged)
     values = current_values(node, specs)
-    for name, value in values.items():
-        reason = by_name[name].check(value) if by_name[name].check else None
-        if reason:
-            raise ValueError(f"parameter {name} {reason}")
-    if validate is not None:
-        validate(values)
+    if check:
+        check_values(specs, values, validate)
 
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
         proposed = current_values(node, specs)

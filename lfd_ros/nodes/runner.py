@@ -104,7 +104,7 @@ def _ignore_stop_signals() -> None:
 def run(factory: Callable[[], Node], args: list[str] | None = None,
         deadline_tick: bool = False) -> None:
     """Create the node with ROS arguments ``args`` (default ``sys.argv``), spin it until
-    Ctrl-C / SIGTERM, call its ``on_shutdown()`` if it has one, and exit.
+    Ctrl-C / SIGTERM, call its ``on_exit()`` if it has one, and exit.
 
     ``deadline_tick``: the node's control tick is called by a
     :class:`~lfd_ros.nodes.deadline.DeadlineLoop` at its ``period`` instead of by its rclpy
@@ -135,7 +135,7 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     finally:
         _ignore_stop_signals()  # stopping now, however the loop ended
         if node is not None:
-            shutdown = getattr(node, "on_shutdown", None)
+            shutdown = getattr(node, "on_exit", None)
             if callable(shutdown):
                 shutdown()
             node.destroy_node()

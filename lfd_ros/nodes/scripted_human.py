@@ -463,7 +463,7 @@ class ScriptedHumanNode(Node):
         response.success, response.message = True, "stopped; zero force (~/start restarts)"
         return response
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         """Zero force, and wait for it to be acknowledged (called by the executable)."""
         self.started = False
         self._publish_zero("shutting down")

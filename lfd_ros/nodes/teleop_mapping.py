@@ -338,7 +338,7 @@ class TeleopMappingNode(Node):
         self.enabled = False
         self._publish_zero("stopped")
 
-    def on_shutdown(self) -> None:
+    def on_exit(self) -> None:
         """Command zero, and finish a running recording (called by the executable)."""
         self.enabled = False
         self._publish_zero("shutting down")
