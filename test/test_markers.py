@@ -4,9 +4,12 @@ latching (a subscriber that comes late still gets them)."""
 
 from __future__ import annotations
 
+import threading
 from collections import Counter
 
 import numpy as np
+import pytest
+from geometry_msgs.msg import TwistStamped
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from test_nodes import Recorder, model_publisher, planar_model_json
@@ -49,7 +52,8 @@ def test_markers_of_a_planar_seds_model(ros: RosHarness) -> None:
     model_publisher(ros).publish(String(data=planar_model_json("seds")))
     assert ros.spin_until(lambda: generator.mode in ("running", "done")
                           and generator.scene is not None
-                          and generator.scene.path is not None, 60)
+                          and generator.scene.path is not None
+                          and len(generator.scene.demonstrations) > 0, 60)
     # Subscribed only now: the latched markers still arrive, path included.
     late = Recorder(ros, MarkerArray, "/generator/markers", MODEL_QOS)
     assert ros.spin_until(lambda: late.messages and any(
@@ -85,6 +89,44 @@ def test_markers_of_a_planar_seds_model(ros: RosHarness) -> None:
     heads = np.array([[a.points[1].x, a.points[1].y] for a in arrows])
     along = np.einsum("ij,ij->i", heads - tails, model.velocity_field(tails))
     assert (along > 0).all()
+
+
+def test_reading_the_bags_does_not_hold_the_control_tick(
+    ros: RosHarness, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import lfd_ros.pipeline
+
+    reading, release = threading.Event(), threading.Event()
+    real_read = lfd_ros.pipeline.read
+
+    def slow_read(*args: object, **kwargs: object) -> object:  # a bag that takes long
+        reading.set()
+        release.wait(timeout=120)
+        return real_read(*args, **kwargs)
+
+    monkeypatch.setattr(lfd_ros.pipeline, "read", slow_read)
+    twists = Recorder(ros, TwistStamped, "/servo_node/delta_twist_cmds")
+    ros.add(SimRobotNode, parameter_overrides=[
+        P("mode", value="pose"), P("command_topic", value="/servo_node/delta_twist_cmds"),
+        P("state_topic", value="/end_effector/pose"), P("initial_positions", value=START)])
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        P("state_source", value="pose"), P("state_topic", value="/end_effector/pose"),
+        P("outputs", value=["twist"]), P("demonstration_bags", value=[BAG]),
+        P("demonstration_topic", value=TOPIC)])
+    model_publisher(ros).publish(String(data=planar_model_json("seds")))
+    try:
+        assert ros.spin_until(reading.is_set, 60)
+        # While the read is under way the generator runs and commands; the scene is
+        # drawn without the demonstrations.
+        count = len(twists.messages)
+        assert ros.spin_until(lambda: len(twists.messages) > count + 20, 60)
+        assert generator.mode == "running" and not generator.watchdog_active
+        assert generator.scene is not None and generator.scene.demonstrations == []
+    finally:
+        release.set()
+    demos = real_read(FitConfig(bags=(BAG,), topic=TOPIC, dims=("x", "y"), model="seds"))
+    assert ros.spin_until(lambda: generator.scene is not None
+                          and len(generator.scene.demonstrations) == len(demos), 60)
 
 
 def test_the_scene_of_a_trajectory_model_has_no_arrows() -> None:

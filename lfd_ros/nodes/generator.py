@@ -195,6 +195,9 @@ class GeneratorNode(Node):
         if state is not None:
             state.close()
             self._state = None
+        markers = getattr(self, "_markers", None)
+        if markers is not None:
+            markers.close()
         super().destroy_node()
 
     @property

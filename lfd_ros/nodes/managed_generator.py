@@ -183,6 +183,8 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
         if self._state is not None:
             self._state.close()
             self._state = None
+        if self._markers is not None:
+            self._markers.close()
         for failure in self._created.destroy():
             self.get_logger().error(f"cleanup: could not destroy {failure}")
         self._timer = self._trajectory = self._markers = None

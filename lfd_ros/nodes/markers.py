@@ -22,11 +22,19 @@ type, once per type and dimensions), the goal, the velocity field's arrows of a 
 dynamical system (``marker_arrows_per_axis``) — then, whenever the path is planned again,
 the scene with the planned path. Markers are a view: their failure is logged, never
 refuses a model. docs/rviz.md shows them in RViz.
+
+The bags are read on a worker thread, never in the callback that accepted the model: the
+generator's control tick runs on the same executor, and a large bag would otherwise hold
+it (and leave the last command standing) for as long as the read takes. The scene goes out
+at once without the demonstrations; when they have been read (checked every
+:data:`POLL_PERIOD` s) it goes out again with them, the planned path kept.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -37,13 +45,16 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lfd_ros.control.step import ControlStep, StateSample
-from lfd_ros.errors import LfdError
 from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
 from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.qos import MODEL_QOS
 
-__all__ = ["NAMESPACES", "MarkerPublisher", "marker_array"]
+__all__ = ["NAMESPACES", "POLL_PERIOD", "MarkerPublisher", "marker_array"]
+
+#: How often the publisher looks whether demonstrations being read are there, s.
+POLL_PERIOD = 0.2
+Demonstrations = list[NDArray[np.float64]]
 
 NAMESPACES = ("demonstrations", "planned_path", "goal", "velocity_field")
 _COLOURS = {
@@ -109,41 +120,77 @@ class MarkerPublisher:
         self._topic = values["demonstration_topic"] or None
         self._arrows_per_axis = int(values["marker_arrows_per_axis"])
         self.scene: MarkerScene | None = None
-        self._demonstrations: dict[tuple[str, tuple[str, ...]], list[NDArray[np.float64]]] = {}
+        self._reads: dict[tuple[str, tuple[str, ...]], Future[Demonstrations]] = {}
+        self._reader: ThreadPoolExecutor | None = None
+        #: The last publish_static call while its demonstrations were still being read.
+        self._redraw: tuple[Any, ...] | None = None
         self._publisher = node.create_publisher(MarkerArray, "~/markers", MODEL_QOS)
+        if self._bags:
+            node.create_timer(POLL_PERIOD, self._poll)
 
-    def _demonstrations_of(self, model: MotionModel) -> list[NDArray[np.float64]]:
+    def _demonstrations_of(self, model: MotionModel) -> Demonstrations | None:
         """The demonstrations of ``demonstration_bags`` in the model's dimensions, read as
-        the learner reads them for its model type (once per type and dimensions)."""
+        the learner reads them for its model type (once per type and dimensions, on the
+        worker thread); None while they are being read."""
         if not self._bags:
             return []
         model_type = registry.for_class(type(model))
         kind = model_type.name if model_type is not None else registry.DEFAULT_MODEL
         key = (kind, tuple(model.names_))
-        if key not in self._demonstrations:
-            from lfd_ros.pipeline import FitConfig, read
+        if key not in self._reads:
+            if self._reader is None:
+                self._reader = ThreadPoolExecutor(1, thread_name_prefix="marker_bags")
+            self._reads[key] = self._reader.submit(self._read, key)
+        read = self._reads[key]
+        return read.result() if read.done() else None
 
-            try:
-                demos = read(FitConfig(bags=self._bags, topic=self._topic, dims=key[1],
-                                       model=kind))
-                self._demonstrations[key] = [d.positions for d in demos]
-            except (LfdError, ValueError, OSError) as err:
-                self._node.get_logger().error(f"demonstration_bags: {err}; none drawn")
-                self._demonstrations[key] = []
-        return self._demonstrations[key]
+    def _read(self, key: tuple[str, tuple[str, ...]]) -> Demonstrations:
+        """(Worker thread.) Read the bags for ``key`` (model type, dimensions); [] with the
+        reason logged when they cannot be read."""
+        from lfd_ros.pipeline import FitConfig, read
+
+        try:
+            demos = read(FitConfig(bags=self._bags, topic=self._topic, dims=key[1],
+                                   model=key[0]))
+            return [d.positions for d in demos]
+        except Exception as err:  # a view: say why, draw none
+            self._node.get_logger().error(f"demonstration_bags: {err}; none drawn")
+            return []
+
+    def _poll(self) -> None:
+        """Redraw the scene once the demonstrations it waited for have been read."""
+        if self._redraw is None:
+            return
+        model = self._redraw[0]
+        if self._demonstrations_of(model) is not None:
+            path, goal = (self.scene.path, self.scene.goal) if self.scene else (None, None)
+            self.publish_static(*self._redraw)
+            if self.scene is not None and path is not None:
+                self.scene = dataclasses.replace(self.scene, path=path, goal=goal)
+                self._publish()
+
+    def close(self) -> None:
+        """Stop the worker (a read under way finishes on its own)."""
+        if self._reader is not None:
+            self._reader.shutdown(wait=False, cancel_futures=True)
+            self._reader = None
 
     def publish_static(self, model: MotionModel | None, control: ControlStep | None,
                        sample: Callable[[], StateSample | None]) -> None:
         """The latched markers of a new model (none for a joint-space model); ``sample``
         gives the state the arrows are drawn around. Never raises."""
+        self._redraw = None
         if model is None or control is None or not draws_markers(model.names_):
             self.scene = None
             return
         try:
+            demonstrations = self._demonstrations_of(model)
+            if demonstrations is None:  # being read: draw without them, redraw later
+                self._redraw = (model, control, sample)
             state = sample()
             around = [] if state is None else [state.position]
             self.scene = MarkerScene.static(
-                model, self._demonstrations_of(model), goal=control.goal,
+                model, demonstrations or [], goal=control.goal,
                 arrows=self._arrows_per_axis > 1, per_axis=max(2, self._arrows_per_axis),
                 around=around)
             self._publish()
