@@ -67,6 +67,10 @@ def test_colcon_build_installs_the_executables(tmp_path: Path) -> None:
     install = tmp_path / "install" / "lfd_ros"
     executable = install / "lib" / "lfd_ros" / "lfd"
     assert executable.exists()
+    from lfd_ros.nodes.launch import NODES  # every node executable, ros2 run can find it
+
+    missing = [name for name in NODES if not (install / "lib" / "lfd_ros" / name).exists()]
+    assert not missing, f"not installed under lib/lfd_ros: {missing}"
     assert (install / "share" / "lfd_ros" / "package.xml").exists()
     assert (install / "share" / "ament_index" / "resource_index" / "packages" / "lfd_ros").exists()
     installed_bag = install / "share" / "lfd_ros" / "bags" / "arm_7dof"
