@@ -64,6 +64,7 @@ from lfd_ros.models.serialization import model_from_json
 from lfd_ros.nodes import learner
 from lfd_ros.nodes.domain import unique_domain_id
 from lfd_ros.nodes.launch import NodeProcess, stop_all
+from lfd_ros.nodes.loopback_transport import PROFILE_VARIABLE, write_loopback_profile
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import FitConfig, read
 
@@ -74,12 +75,15 @@ PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
 #: Set in the environment of the nodes and of the observer unless the user set them.
 ROS_DEFAULTS = {
-    # UDP only: a shared-memory publish stall is being investigated.
+    # UDP only: a shared-memory publish stall (docs/transport.md).
     "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4",
-    # The demo's nodes (and its robot commands) stay on this machine (not set when the
-    # user set the older ROS_LOCALHOST_ONLY).
-    "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
 }
+#: Set by the user, any of these says how far the nodes discover: then the demo leaves
+#: discovery as it is; otherwise its nodes (and its robot commands) stay on this machine
+#: through the loopback-only UDP profile (lfd_ros.nodes.loopback_transport; not
+#: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, which brings shared memory back).
+DISCOVERY_CHOICES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS",
+                     PROFILE_VARIABLE, "FASTDDS_DEFAULT_PROFILES_FILE")
 #: The nodes' default names, hence their topics.
 MODEL_TOPIC, SUMMARY_TOPIC = "/learner/model", "/learner/summary"
 DONE_TOPIC, DIAGNOSTICS_TOPIC = "/generator/motion_done", "/diagnostics"
@@ -463,12 +467,13 @@ def _environment(defaults: Mapping[str, str]) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _ros_domain() -> Iterator[tuple[int, dict[str, str]]]:
+def _ros_domain(logs: Path) -> Iterator[tuple[int, dict[str, str]]]:
     """A ROS domain of the scenario's own and the nodes' environment (:data:`ROS_DEFAULTS`
-    where the user set nothing else)."""
+    where the user set nothing else; the loopback profile, written to ``logs``, unless the
+    user chose the discovery: :data:`DISCOVERY_CHOICES`)."""
     defaults = dict(ROS_DEFAULTS)
-    if "ROS_LOCALHOST_ONLY" in os.environ:  # the user chose the older setting
-        del defaults["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    if not any(name in os.environ for name in DISCOVERY_CHOICES):
+        defaults[PROFILE_VARIABLE] = str(write_loopback_profile(logs))
     with unique_domain_id() as domain_id, _environment(defaults):
         yield domain_id, {
             **os.environ, "ROS_DOMAIN_ID": str(domain_id), "PYTHONUNBUFFERED": "1",
@@ -481,7 +486,7 @@ def run_scenario(scenario: Scenario, logs: Path, timeouts: Timeouts | None = Non
     any case. Returns what was measured (``reached`` False and ``failure`` on failure)."""
     timeouts = timeouts or Timeouts()
     _say(f"{scenario.name}: {scenario.description}")
-    with _ros_domain() as (domain_id, env):
+    with _ros_domain(logs) as (domain_id, env):
         observer = Observer(scenario, domain_id)  # first: it hears every node from the start
         nodes: dict[str, NodeProcess] = {}
         try:
@@ -513,7 +518,7 @@ def run_teleop(logs: Path, timeouts: Timeouts | None = None) -> TeleopOutcome:
     timeouts = timeouts or Timeouts()
     _say(f"{NAME}: tele-cooperative demonstrations (3-joint master, 2-joint slave), "
          "the assistance learned, then given to the child alone")
-    with _ros_domain() as (domain_id, env):
+    with _ros_domain(logs) as (domain_id, env):
         return run_teleop_scenario(logs, env, domain_id, _say, timeouts.fit,
                                    timeouts.stop_grace)
 
