@@ -77,6 +77,8 @@ def test_transitions_command_nothing_before_activate_and_zero_on_deactivate(
     start_response = ros.call(ros.node("operator"), Trigger, "/generator/start")
     assert start_response is not None and not start_response.success
     assert "not active" in start_response.message
+    stop_response = ros.call(ros.node("operator2"), Trigger, "/generator/stop")
+    assert stop_response is not None and "nothing is commanded" in stop_response.message
     ros.spin_for(0.3)
     assert commands.messages == [] and trajectories == []
     assert np.allclose(sim.state, ARM_START)

@@ -283,8 +283,11 @@ class GeneratorNode(Node):
         return response
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        active = self._active
         self.stop()
-        response.success, response.message = True, "stopped; zero commanded"
+        response.success = True
+        response.message = ("stopped; zero commanded" if active
+                            else "not active: nothing is commanded")
         return response
 
     def _sample(self) -> StateSample | None:
