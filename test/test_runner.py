@@ -5,8 +5,10 @@ nodes' default Fast DDS transport is UDPv4 only, unless the user chose another
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -108,3 +110,40 @@ def test_the_nodes_use_no_shared_memory_unless_the_user_chose_it(
             output = stop_one(generator)
         assert bool(mapped) == shared_memory, mapped
         assert generator.returncode == 0, output
+
+
+HANGING_NODE = """
+import sys, time
+import rclpy.node
+from lfd_ros.nodes import runner
+
+class HangingNode(rclpy.node.Node):
+    def __init__(self):
+        super().__init__("hanging")
+        self.create_timer(0.05, lambda: print("spinning", flush=True))
+
+    def on_exit(self):  # a teardown that never ends
+        time.sleep(600)
+
+runner.SHUTDOWN_TIMEOUT = float(sys.argv[1])
+runner.run(HangingNode, [])
+"""
+
+
+def test_a_shutdown_that_hangs_ends_with_tracebacks_and_status_1() -> None:
+    with unique_domain_id() as domain_id:
+        process = subprocess.Popen(
+            [sys.executable, "-c", HANGING_NODE, "2.0"], env={
+                **os.environ, "ROS_DOMAIN_ID": str(domain_id)},
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert process.stdout is not None
+            assert process.stdout.readline().startswith("spinning")  # it runs
+            process.send_signal(signal.SIGINT)
+            status = process.wait(timeout=120)  # the hang is 600 s: only the deadline ends it
+        finally:
+            if process.poll() is None:
+                process.kill()
+        errors = process.stderr.read() if process.stderr else ""
+    assert status == 1, errors
+    assert "Timeout" in errors and "in on_exit" in errors, errors

@@ -11,6 +11,13 @@ first stop signal on, further Ctrl-C / SIGTERM are ignored: the shutdown (the ze
 destroying the node and the context) runs to its end and the exit status stays as it was
 (0 after a stop); SIGKILL still ends the process at once.
 
+The shutdown has a deadline (:data:`SHUTDOWN_TIMEOUT`): if ``on_exit``, destroying the node
+and the context take longer, :mod:`faulthandler`'s watchdog — a C thread, which needs no
+GIL and so fires even inside a hung rclpy or Fast DDS call — writes every thread's Python
+traceback to stderr and ends the process with status 1. Ctrl-C never leaves a node hanging,
+and the log says where it hung (once in some 40 runs of ``test/test_two_hosts.py`` a
+``sim_robot`` was still alive 30 s after its SIGINT, with nothing in its log).
+
 Transport: unless ``FASTDDS_BUILTIN_TRANSPORTS`` is set, the nodes run Fast DDS on UDPv4
 only, without its shared-memory transport (:func:`configure_transport`,
 ``docs/transport.md``): a same-host peer killed at the wrong moment leaves a shared-memory
@@ -20,6 +27,7 @@ included.
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -60,6 +68,9 @@ class StopRequest:
 
 #: The signals that stop a node.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: Longest the shutdown (``on_exit``, destroying the node and the context) may take, s.
+SHUTDOWN_TIMEOUT = 15.0
 
 #: Fast DDS's environment variable choosing the transports a participant creates.
 TRANSPORT_VARIABLE = "FASTDDS_BUILTIN_TRANSPORTS"
@@ -134,10 +145,13 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
         status = 2
     finally:
         _ignore_stop_signals()  # stopping now, however the loop ended
+        # A teardown that hangs: tracebacks to stderr, then exit status 1 (module docstring).
+        faulthandler.dump_traceback_later(SHUTDOWN_TIMEOUT, exit=True)
         if node is not None:
             shutdown = getattr(node, "on_exit", None)
             if callable(shutdown):
                 shutdown()
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     sys.exit(status)
