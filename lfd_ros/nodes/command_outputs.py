@@ -38,6 +38,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from numpy.typing import NDArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -306,18 +307,25 @@ class CommandOutputs:
         self.controller_joints = tuple(values["controller_joints"])
         self._clock = node.get_clock()
         # A lifecycle node's command publishers send only while it is active.
-        create = getattr(node, "create_lifecycle_publisher", node.create_publisher)
+        make = getattr(node, "create_lifecycle_publisher", node.create_publisher)
+        self._publishers: list[Any] = []
+
+        def create(kind: Any, topic: str) -> Any:
+            publisher = make(kind, topic, COMMAND_QOS)
+            self._publishers.append(publisher)
+            return publisher
+
         self.trajectory: TrajectoryOutput | None = None
         if "trajectory" in values["outputs"]:
             self.trajectory = TrajectoryOutput(
-                create(JointTrajectory, values["trajectory_topic"], COMMAND_QOS),
+                create(JointTrajectory, values["trajectory_topic"]),
                 tuple(values.get("trajectory_joint_names", ())), self._clock)
         self.names = tuple(n for n in values["outputs"] if n != "trajectory")
         self._frames = {"twist": values["twist_frame"], "pose": values["pose_frame"]}
         self._outputs: list[Any] = []
         for name in self.names:
             kind, topic = OUTPUT_TYPES[name]
-            publisher = create(kind, values[topic], COMMAND_QOS)
+            publisher = create(kind, values[topic])
             if name in ("velocity_commands", "position_commands"):
                 output: Any = _MultiArrayOutput(publisher, self.controller_joints,
                                                 from_reference=name == "position_commands")
@@ -328,6 +336,21 @@ class CommandOutputs:
         self._stamped = bool({"twist", "pose", "joint_state"} & set(self.names))
         self._velocity_outputs = [o for o in self._outputs if not o.needs_reference]
         self._bound = False
+
+    def wait_for_delivery(self, timeout: float) -> list[str]:
+        """Wait until every subscriber has acknowledged what was published on the command
+        topics, up to ``timeout`` s per topic; return the topics that were not (or could
+        not be) acknowledged. Call it before the publishers go away — the executable's
+        last zero must reach the robot — never in the control tick."""
+        unacknowledged = []
+        for publisher in self._publishers:
+            try:
+                acknowledged = publisher.wait_for_all_acked(Duration(seconds=timeout))
+            except Exception:  # a publisher that cannot say: counted as not acknowledged
+                acknowledged = False
+            if not acknowledged:
+                unacknowledged.append(publisher.topic_name)
+        return unacknowledged
 
     def check(self, names: tuple[str, ...]) -> None:
         """Refuse a model whose dimensions these outputs cannot carry.

@@ -85,6 +85,8 @@ from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 FloatArray = NDArray[np.float64]
 #: The parameter fixing the loop's period, checked when the parameters are declared.
 RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
+#: s the executable waits for the subscribers to acknowledge its last zero, per topic.
+ZERO_DELIVERY_TIMEOUT = 0.5
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -142,6 +144,7 @@ class GeneratorNode(Node):
         self._statistics = TickStatistics(window=max(10, int(5 * self.rate_hz)))
         self._active = True  # may command (a managed generator: only while active)
         self._state: StateInput | None = None
+        self._outputs: CommandOutputs | None = None
         self._trajectory: TrajectoryStream | None = None
         self._markers: MarkerPublisher | None = None
         self._timer: Any = None
@@ -334,8 +337,21 @@ class GeneratorNode(Node):
         return self._tick
 
     def on_exit(self) -> None:
-        """Command zero before the node goes away (called by the executable)."""
+        """Command zero before the node goes away, and see it delivered (called by the
+        executable and the test harness)."""
         self._publish_zero()
+        self._deliver_commands()
+
+    def _deliver_commands(self) -> None:
+        """Wait until the subscribers have acknowledged the commands sent (the last zero
+        among them), up to :data:`ZERO_DELIVERY_TIMEOUT` s per topic: a publisher destroyed
+        at once may drop what it has not sent yet."""
+        if self._outputs is None:
+            return
+        missing = self._outputs.wait_for_delivery(ZERO_DELIVERY_TIMEOUT)
+        if missing:
+            self.get_logger().warning(f"the last commands on {', '.join(missing)} were not "
+                                      f"acknowledged within {ZERO_DELIVERY_TIMEOUT} s")
 
     def _tick(self) -> None:
         """One guarded control tick: whatever fails, zero is published and the cause

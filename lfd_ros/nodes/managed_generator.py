@@ -179,7 +179,9 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
             self.mode = "inactive"
 
     def _release(self) -> None:
-        """Destroy the state reader and every entity configure made; forget the model."""
+        """Destroy the state reader and every entity configure made (once the commands sent
+        are delivered); forget the model."""
+        self._deliver_commands()
         if self._state is not None:
             self._state.close()
             self._state = None
@@ -187,7 +189,7 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
             self._markers.close()
         for failure in self._created.destroy():
             self.get_logger().error(f"cleanup: could not destroy {failure}")
-        self._timer = self._trajectory = self._markers = None
+        self._timer = self._trajectory = self._markers = self._outputs = None
         self.model = self._control = self._extract = None
         self.watchdog_active, self.hold_reason, self._hold_status = False, "", ""
         self._active, self.mode = False, "unconfigured"

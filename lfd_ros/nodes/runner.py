@@ -11,12 +11,14 @@ first stop signal on, further Ctrl-C / SIGTERM are ignored: the shutdown (the ze
 destroying the node and the context) runs to its end and the exit status stays as it was
 (0 after a stop); SIGKILL still ends the process at once.
 
-The shutdown has a deadline (:data:`SHUTDOWN_TIMEOUT`): if ``on_exit``, destroying the node
-and the context take longer, :mod:`faulthandler`'s watchdog — a C thread, which needs no
-GIL and so fires even inside a hung rclpy or Fast DDS call — writes every thread's Python
-traceback to stderr and ends the process with status 1. Ctrl-C never leaves a node hanging,
-and the log says where it hung (once in some 40 runs of ``test/test_two_hosts.py`` a
-``sim_robot`` was still alive 30 s after its SIGINT, with nothing in its log).
+The shutdown has a deadline (the node's ``shutdown_timeout`` attribute in s if it has one,
+e.g. ``teleop_mapping``, which may wait for a recording to be written; else
+:data:`SHUTDOWN_TIMEOUT`): if ``on_exit``, destroying the node and the context take
+longer, :mod:`faulthandler`'s watchdog — a C thread, which needs no GIL and so fires even
+inside a hung rclpy or Fast DDS call — writes every thread's Python traceback to stderr and
+ends the process with status 1. Ctrl-C never leaves a node hanging, and the log says where
+it hung (once in some 40 runs of ``test/test_two_hosts.py`` a ``sim_robot`` was still alive
+30 s after its SIGINT, with nothing in its log).
 
 Transport: unless ``FASTDDS_BUILTIN_TRANSPORTS`` is set, the nodes run Fast DDS on UDPv4
 only, without its shared-memory transport (:func:`configure_transport`,
@@ -69,7 +71,8 @@ class StopRequest:
 #: The signals that stop a node.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-#: Longest the shutdown (``on_exit``, destroying the node and the context) may take, s.
+#: Longest the shutdown (``on_exit``, destroying the node and the context) may take, s,
+#: unless the node says otherwise (its ``shutdown_timeout``).
 SHUTDOWN_TIMEOUT = 15.0
 
 #: Fast DDS's environment variable choosing the transports a participant creates.
@@ -146,7 +149,8 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     finally:
         _ignore_stop_signals()  # stopping now, however the loop ended
         # A teardown that hangs: tracebacks to stderr, then exit status 1 (module docstring).
-        faulthandler.dump_traceback_later(SHUTDOWN_TIMEOUT, exit=True)
+        faulthandler.dump_traceback_later(
+            float(getattr(node, "shutdown_timeout", SHUTDOWN_TIMEOUT)), exit=True)
         if node is not None:
             shutdown = getattr(node, "on_exit", None)
             if callable(shutdown):

@@ -106,6 +106,10 @@ FloatArray = NDArray[np.float64]
 __all__ = ["TeleopMappingNode", "main"]
 
 
+#: s ``on_exit`` waits for a running recording to be written.
+RECORDING_WRITE_TIMEOUT = 30.0
+
+
 class TeleopMappingNode(Node):
     """Master → slave mapping, slave tracking and force feedback; see the module docstring.
 
@@ -116,6 +120,10 @@ class TeleopMappingNode(Node):
     :class:`~lfd_ros.control.pose_teleoperation.PoseOutput`), ``recorder``,
     ``teleoperation`` (the control core).
     """
+
+    #: s the executable's shutdown may take (:mod:`lfd_ros.nodes.runner`): the zero's
+    #: acknowledgements and the recording's writing (:data:`RECORDING_WRITE_TIMEOUT`).
+    shutdown_timeout = 45.0
 
     def __init__(self, node_name: str = "teleop_mapping", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
@@ -349,7 +357,7 @@ class TeleopMappingNode(Node):
                 self.get_logger().warning(f"zero not acknowledged: {err}")
         if self.recorder.recording:
             path, _ = self.recorder.stop()
-            self.recorder.wait(timeout=30.0)
+            self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT)
             self.get_logger().info(f"recording written to {path}")
 
     def _slave_measurement(self) -> FloatArray | None:
