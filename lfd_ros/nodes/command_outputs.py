@@ -38,7 +38,6 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from numpy.typing import NDArray
-from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -301,6 +300,8 @@ class CommandOutputs:
     ----------
     trajectory : TrajectoryOutput or None
         The ``trajectory`` output (not among the outputs :meth:`publish` fills each tick).
+    publishers : list
+        Every command publisher, the trajectory's included.
     """
 
     def __init__(self, node: Node, values: dict[str, Any]) -> None:
@@ -308,11 +309,11 @@ class CommandOutputs:
         self._clock = node.get_clock()
         # A lifecycle node's command publishers send only while it is active.
         make = getattr(node, "create_lifecycle_publisher", node.create_publisher)
-        self._publishers: list[Any] = []
+        self.publishers: list[Any] = []
 
         def create(kind: Any, topic: str) -> Any:
             publisher = make(kind, topic, COMMAND_QOS)
-            self._publishers.append(publisher)
+            self.publishers.append(publisher)
             return publisher
 
         self.trajectory: TrajectoryOutput | None = None
@@ -336,21 +337,6 @@ class CommandOutputs:
         self._stamped = bool({"twist", "pose", "joint_state"} & set(self.names))
         self._velocity_outputs = [o for o in self._outputs if not o.needs_reference]
         self._bound = False
-
-    def wait_for_delivery(self, timeout: float) -> list[str]:
-        """Wait until every subscriber has acknowledged what was published on the command
-        topics, up to ``timeout`` s per topic; return the topics that were not (or could
-        not be) acknowledged. Call it before the publishers go away — the executable's
-        last zero must reach the robot — never in the control tick."""
-        unacknowledged = []
-        for publisher in self._publishers:
-            try:
-                acknowledged = publisher.wait_for_all_acked(Duration(seconds=timeout))
-            except Exception:  # a publisher that cannot say: counted as not acknowledged
-                acknowledged = False
-            if not acknowledged:
-                unacknowledged.append(publisher.topic_name)
-        return unacknowledged
 
     def check(self, names: tuple[str, ...]) -> None:
         """Refuse a model whose dimensions these outputs cannot carry.

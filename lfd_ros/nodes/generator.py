@@ -73,6 +73,7 @@ from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import load_model, model_from_json
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
+from lfd_ros.nodes.delivery import ZERO_DELIVERY_TIMEOUT, wait_for_delivery
 from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
 from lfd_ros.nodes.generator_parameters import SPECS, control_settings, validate
 from lfd_ros.nodes.markers import MarkerPublisher
@@ -85,8 +86,6 @@ from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 FloatArray = NDArray[np.float64]
 #: The parameter fixing the loop's period, checked when the parameters are declared.
 RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
-#: s the executable waits for the subscribers to acknowledge its last zero, per topic.
-ZERO_DELIVERY_TIMEOUT = 0.5
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -344,11 +343,11 @@ class GeneratorNode(Node):
 
     def _deliver_commands(self) -> None:
         """Wait until the subscribers have acknowledged the commands sent (the last zero
-        among them), up to :data:`ZERO_DELIVERY_TIMEOUT` s per topic: a publisher destroyed
-        at once may drop what it has not sent yet."""
+        among them), up to :data:`~lfd_ros.nodes.delivery.ZERO_DELIVERY_TIMEOUT` s per topic
+        (:func:`~lfd_ros.nodes.delivery.wait_for_delivery`)."""
         if self._outputs is None:
             return
-        missing = self._outputs.wait_for_delivery(ZERO_DELIVERY_TIMEOUT)
+        missing = wait_for_delivery(self._outputs.publishers)
         if missing:
             self.get_logger().warning(f"the last commands on {', '.join(missing)} were not "
                                       f"acknowledged within {ZERO_DELIVERY_TIMEOUT} s")

@@ -22,6 +22,8 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import rclpy
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -104,9 +106,6 @@ class RosHarness:
         bool or None
             Whether the transition succeeded; None when no answer came within ``timeout`` s.
         """
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
-
         if self._manager is None:
             self._manager = self.node("lifecycle_manager")
         response = self.call(self._manager, ChangeState, f"{node_name}/change_state",

@@ -50,7 +50,7 @@ from lfd_ros.errors import LfdError
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.generator_parameters import SPECS, validate
 from lfd_ros.nodes.node_entities import CreatedEntities
-from lfd_ros.nodes.parameters import check_values, current_values
+from lfd_ros.nodes.parameters import check_values
 
 __all__ = ["ManagedGeneratorNode", "main"]
 
@@ -114,8 +114,8 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Check the parameters, create the inputs and outputs, load ``model_file``."""
         try:
-            check_values(SPECS, current_values(self, SPECS), validate)
-            self._on_parameters_set([])
+            self._on_parameters_set([])  # the values now, as _build reads them
+            check_values(SPECS, self._values, validate)
             with self._created:
                 self._build()
         except (LfdError, ValueError) as err:

@@ -159,15 +159,8 @@ class MarkerPublisher:
 
     def _poll(self) -> None:
         """Redraw the scene once the demonstrations it waited for have been read."""
-        if self._redraw is None:
-            return
-        model = self._redraw[0]
-        if self._demonstrations_of(model) is not None:
-            path, goal = (self.scene.path, self.scene.goal) if self.scene else (None, None)
-            self.publish_static(*self._redraw)
-            if self.scene is not None and path is not None:
-                self.scene = dataclasses.replace(self.scene, path=path, goal=goal)
-                self._publish()
+        if self._redraw is not None and self._demonstrations_of(self._redraw[0]) is not None:
+            self.publish_static(*self._redraw, planned=self.scene)
 
     def close(self) -> None:
         """Stop the worker (a read under way finishes on its own)."""
@@ -176,9 +169,11 @@ class MarkerPublisher:
             self._reader = None
 
     def publish_static(self, model: MotionModel | None, control: ControlStep | None,
-                       sample: Callable[[], StateSample | None]) -> None:
+                       sample: Callable[[], StateSample | None],
+                       planned: MarkerScene | None = None) -> None:
         """The latched markers of a new model (none for a joint-space model); ``sample``
-        gives the state the arrows are drawn around. Never raises."""
+        gives the state the arrows are drawn around; ``planned``: a scene of the same model
+        whose planned path (and goal) to keep. Never raises."""
         self._redraw = None
         if model is None or control is None or not draws_markers(model.names_):
             self.scene = None
@@ -193,6 +188,9 @@ class MarkerPublisher:
                 model, demonstrations or [], goal=control.goal,
                 arrows=self._arrows_per_axis > 1, per_axis=max(2, self._arrows_per_axis),
                 around=around)
+            if planned is not None and planned.path is not None:
+                self.scene = dataclasses.replace(self.scene, path=planned.path,
+                                                 goal=planned.goal)
             self._publish()
         except Exception as err:  # markers are a view: never refuse a model for them
             self._node.get_logger().error(f"markers: {type(err).__name__}: {err}")

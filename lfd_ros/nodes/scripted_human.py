@@ -78,7 +78,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -96,6 +95,7 @@ from lfd_ros.control.scripted_human import (
 from lfd_ros.control.waypoints import minimum_jerk
 from lfd_ros.data import conversions as conv
 from lfd_ros.models.inputs import check_per_axis
+from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
 from lfd_ros.nodes.teleop_inputs import JointStateInput
@@ -467,10 +467,8 @@ class ScriptedHumanNode(Node):
         """Zero force, and wait for it to be acknowledged (called by the executable)."""
         self.started = False
         self._publish_zero("shutting down")
-        try:
-            self._force.wait_for_all_acked(Duration(seconds=0.5))
-        except Exception as err:  # an acknowledgement that fails must not block
-            self.get_logger().warning(f"zero not acknowledged: {err}")
+        if wait_for_delivery((self._force,)):
+            self.get_logger().warning("zero force not acknowledged")
 
     # ----------------------------------------------------------------- control
 

@@ -66,7 +66,6 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from numpy.typing import NDArray
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -89,6 +88,7 @@ from lfd_ros.control.teleoperation import (
 from lfd_ros.data import conversions as conv
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.serialization import model_from_json
+from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.parameters import current_values, declare
 from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
 from lfd_ros.nodes.teleop_inputs import JointStateInput, PoseInput
@@ -350,11 +350,9 @@ class TeleopMappingNode(Node):
         """Command zero, and finish a running recording (called by the executable)."""
         self.enabled = False
         self._publish_zero("shutting down")
-        for publisher in (self._command, self._feedback):  # the zero must get out
-            try:
-                publisher.wait_for_all_acked(Duration(seconds=0.5))
-            except Exception as err:  # an acknowledgement that fails must not block
-                self.get_logger().warning(f"zero not acknowledged: {err}")
+        missing = wait_for_delivery((self._command, self._feedback))  # the zero must get out
+        if missing:
+            self.get_logger().warning(f"zero not acknowledged on {', '.join(missing)}")
         if self.recorder.recording:
             path, _ = self.recorder.stop()
             self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT)
