@@ -39,6 +39,34 @@ class DemonstrationError(LfdError, ValueError):
     or arrays whose shapes do not agree."""
 
 
+class InputError(LfdError, ValueError):
+    """An inbound message, service request, model text or parameter value is refused.
+
+    The message is one line: ``<source>: <field>[<index>]: <reason>``, e.g.
+    ``/joint_states: name[3]: 'joint_2' is named twice (also at 1): nothing tells which
+    value is true``. :mod:`lfd_ros.inbound` raises it for everything a node takes.
+
+    Attributes
+    ----------
+    source : str
+        The topic, service, file or parameter the input came from.
+    field : str
+        The message field (``name``, ``position``, ``pose.orientation``, ``data``, …).
+    index : int or None
+        The element of ``field`` that is wrong, when one is.
+    reason : str
+        What is wrong.
+    """
+
+    def __init__(self, source: str, field: str, reason: str, index: int | None = None) -> None:
+        where = field if index is None else f"{field}[{index}]"
+        super().__init__(f"{source}: {where}: {reason}" if source else f"{where}: {reason}")
+        self.source, self.field, self.index, self.reason = source, field, index, reason
+
+    def __reduce__(self) -> tuple[type, tuple[str, str, str, int | None]]:
+        return type(self), (self.source, self.field, self.reason, self.index)
+
+
 class ConvergenceWarning(UserWarning):
     """An iterative fit (EM, the SEDS optimiser) stopped before meeting its tolerance: the
     model is usable, but may fit the demonstrations worse than it could (``converged_`` is

@@ -57,6 +57,7 @@ ALLOWED: dict[str, set[str]] = {
     "control": {"errors", "models", "control"},
     "evaluation": {"errors", "data", "models", "evaluation", "evaluation.metrics"},
     "pipeline": {"errors", "data", "models", "evaluation", "evaluation.metrics"},
+    "inbound": {"errors", "data", "models", "control", "inbound"},
 }
 
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lfd_ros.errors import MissingNameError
+from lfd_ros.errors import InputError, MissingNameError
 
 FloatArray = NDArray[np.float64]
 MessageTypes = Mapping[str, Any]
@@ -114,6 +114,25 @@ def multi_array_to_array(msg: Any) -> FloatArray:
     return np.asarray(msg.data, dtype=np.float64)[msg.layout.data_offset :]
 
 
+def check_names(names: Sequence[str], source: str) -> None:
+    """Refuse a joint name list that names a joint twice (nothing tells which of its two
+    values is true).
+
+    Raises
+    ------
+    InputError
+        ``name[i]`` repeats an earlier name (both indices named).
+    """
+    if len(set(names)) == len(names):
+        return
+    first: dict[str, int] = {}
+    for i, name in enumerate(names):
+        if name in first:
+            raise InputError(source, "name", f"{name!r} is named twice (also at "
+                             f"{first[name]}): nothing tells which value is true", index=i)
+        first[name] = i
+
+
 class JointStateSelector:
     """Picks named joints, in a fixed order, out of ``sensor_msgs/JointState`` messages.
 
@@ -125,6 +144,8 @@ class JointStateSelector:
     MissingNameError
         A wanted joint is not in the message (names it and the joints that are), or the
         message does not hold one position per name.
+    InputError
+        The message names a joint twice (:func:`check_names`).
     """
 
     def __init__(self, names: Sequence[str], where: str = "JointState") -> None:
@@ -137,6 +158,7 @@ class JointStateSelector:
         """Positions (J,) and velocities (J,) or None of the wanted joints."""
         if msg.name != self._message_names:
             available = list(msg.name)
+            check_names(available, self.where)
             missing = [n for n in self.names if n not in available]
             if missing:
                 raise MissingNameError(

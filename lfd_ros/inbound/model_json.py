@@ -1,0 +1,86 @@
+"""Model JSON in: from a topic (``std_msgs/String``) or a file, refused above a size limit
+and for anything the parser or the model builder rejects.
+
+Whatever goes wrong while a text becomes a model — not JSON, nesting deep enough to
+exhaust the parser's recursion (``RecursionError``), a 401-digit integer where a float is
+needed (``OverflowError``), a list where a number belongs (``TypeError``), a missing key,
+running out of memory — is one :class:`~lfd_ros.models.serialization.ModelFormatError`
+naming the source, so a node can log it and keep its last good model. A transient-local
+model topic hands a restarted node the same text again: it must be refused again, not end
+the node again.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from lfd_ros.models.base import MotionModel
+from lfd_ros.models.serialization import ModelFormatError, model_from_json
+
+__all__ = ["MAX_MODEL_BYTES", "parse_model_json", "read_model_file"]
+
+#: Default size limit of a model text, bytes (64 MiB: a DMP of ~400 000 weights; the
+#: bundled models are a few kB).
+MAX_MODEL_BYTES = 64 * 1024 * 1024
+
+
+def _too_large(size: int, source: str, max_bytes: int) -> ModelFormatError:
+    return ModelFormatError(f"{source}: the model is {size} bytes, over the limit of "
+                            f"{max_bytes} bytes (max_model_bytes)")
+
+
+def parse_model_json(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_BYTES
+                     ) -> MotionModel:
+    """The model in ``text`` (JSON; ``bytes`` are decoded as UTF-8).
+
+    Parameters
+    ----------
+    text : str or bytes
+        The model JSON (:func:`lfd_ros.models.serialization.model_to_json`).
+    source : str
+        Where it came from (``topic /learner/model``, a file name), for the error.
+    max_bytes : int, optional
+        Largest text accepted, bytes (its length is checked before it is parsed).
+
+    Raises
+    ------
+    ModelFormatError
+        Too large, or refused by the parser or the model builder, whatever the cause.
+    """
+    if len(text) > max_bytes:  # a str's length is at most its UTF-8 size
+        raise _too_large(len(text), source, max_bytes)
+    try:
+        if isinstance(text, bytes):
+            text = text.decode("utf-8")
+        return model_from_json(text, source)
+    except ModelFormatError:
+        raise
+    except RecursionError as err:
+        raise ModelFormatError(f"{source}: the JSON nests too deeply to be a model") from err
+    except MemoryError as err:
+        raise ModelFormatError(f"{source}: not enough memory to read the model") from err
+    except Exception as err:  # any other builder failure is a bad model, not a crash
+        raise ModelFormatError(f"{source}: not a valid model ({type(err).__name__}: "
+                               f"{err})") from err
+
+
+def read_model_file(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> MotionModel:
+    """The model in the JSON file ``path`` (its size checked before it is read).
+
+    Raises
+    ------
+    ModelFormatError
+        Naming the file: cannot be read, too large, or what :func:`parse_model_json`
+        refuses.
+    """
+    path = Path(path)
+    try:
+        size = os.stat(path).st_size
+        if size > max_bytes:
+            raise _too_large(size, str(path), max_bytes)
+        text = path.read_bytes()
+    except OSError as err:
+        raise ModelFormatError(f"{path}: cannot read the model file "
+                               f"({err.strerror or err})") from err
+    return parse_model_json(text, str(path), max_bytes)
