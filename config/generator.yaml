@@ -6,6 +6,7 @@ generator:
     rate_hz: 100.0                          # control rate, up to 1000 Hz
     model_topic: /learner/model             # std_msgs/String with the model JSON (latched)
     model_file: ""                          # or a model JSON file ("" = use model_topic)
+    max_model_bytes: 67108864               # larger model JSON is refused unread (64 MiB)
     state_source: joint_state               # joint_state | pose | tf
     state_topic: /joint_states              # JointState or PoseStamped
     base_frame: base_link                   # state_source tf

@@ -65,7 +65,7 @@ def test_short_or_empty_joint_state_is_refused_with_zero_and_the_node_lives_on(
     robot.message = JointState(name=ARM, position=positions)
     assert ros.spin_until(robot.publishing(lambda: not commands.values()[-1].any()), 30)
     assert "robot state refused" in generator.hold_reason
-    assert f"{len(positions)} positions for 7 joint names" in generator.hold_reason
+    assert f"/joint_states: position: {len(positions)} values for 7 names" in generator.hold_reason
     count = len(commands.messages)  # the node still ticks: zero keeps coming
     assert ros.spin_until(robot.publishing(lambda: len(commands.messages) > count + 5), 30)
     assert not commands.values()[-5:].any()

@@ -263,8 +263,9 @@ def test_nan_state_is_never_passed_on(ros: RosHarness) -> None:
 
     assert ros.spin_until(publish_until(lambda: len(commands.messages) > 5), 30)
     assert commands.values()[-1].any()
-    position[3] = float("nan")
-    assert ros.spin_until(publish_until(lambda: generator.nonfinite_count > 3), 30)
+    position[3] = float("nan")  # refused where it comes in, naming the topic and joint
+    assert ros.spin_until(publish_until(lambda: generator.watchdog_active and (
+        "/joint_states: position[3]: 'panda_joint4' is nan" in generator.hold_reason)), 30)
     assert ros.spin_until(lambda: not commands.values()[-1].any(), 10)
     assert np.isfinite(commands.values()).all()
 

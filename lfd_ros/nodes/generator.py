@@ -60,6 +60,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 from numpy.typing import NDArray
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, Float64MultiArray, String
@@ -70,12 +71,23 @@ from lfd_ros.control.step import ControlOutput, ControlStep, StateSample
 from lfd_ros.control.tick_statistics import TickStatistics
 from lfd_ros.errors import LfdError
 from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
+from lfd_ros.inbound import (
+    check_multi_array,
+    check_per_dimension,
+    parse_model_json,
+    read_model_file,
+)
 from lfd_ros.models.base import MotionModel
-from lfd_ros.models.serialization import load_model, model_from_json
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
+from lfd_ros.nodes.condition_logger import ConditionLogger
 from lfd_ros.nodes.delivery import ZERO_DELIVERY_TIMEOUT, wait_for_delivery
 from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
-from lfd_ros.nodes.generator_parameters import SPECS, control_settings, validate
+from lfd_ros.nodes.generator_parameters import (
+    PER_DIMENSION,
+    SPECS,
+    control_settings,
+    validate,
+)
 from lfd_ros.nodes.markers import MarkerPublisher
 from lfd_ros.nodes.model_acceptance import control_for, reconfigure, vet_goal, vet_model
 from lfd_ros.nodes.parameters import check_values, current_values, declare
@@ -134,7 +146,9 @@ class GeneratorNode(Node):
         self.period = 1.0 / self.rate_hz
         self.model: MotionModel | None = None
         self._control: ControlStep | None = None
+        self._log = ConditionLogger(self.get_logger())
         self._on_parameters_set([])
+        self.add_on_set_parameters_callback(self._limits_fit_model)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._extract: Extractor | None = None  # state message -> (D,) for the model
         self.mode, self.hold_reason, self.watchdog_active = "idle", "", False
@@ -177,10 +191,14 @@ class GeneratorNode(Node):
         if self._timer_ticks:
             self._timer = self.create_timer(self.period, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
-        if values["model_file"]:
-            model = load_model(values["model_file"])  # a bad file stops the node at start
+        if values["model_file"]:  # a bad file stops the node at start
+            model = read_model_file(values["model_file"], self._max_model_bytes)
             if not self._accept_model(model, f"file {values['model_file']}"):
                 raise LfdError(f"model_file {values['model_file']}: {self._last_refusal}")
+        self.get_logger().info(  # also the process's first log call (~70 ms), not in a tick
+            f"ready at {self.rate_hz:g} Hz: model from "
+            f"{values['model_file'] or values['model_topic']}, state from "
+            f"{values['state_topic'] if values['state_source'] != 'tf' else 'tf'}")
 
     def _on_parameters_set(self, parameters: list[Parameter]) -> None:
         """New values: plain attributes for what the tick reads (no dict look-ups in the hot
@@ -188,8 +206,22 @@ class GeneratorNode(Node):
         self._values = values = current_values(self, SPECS)
         self._state_timeout = float(values["state_timeout"])
         self._autostart = bool(values["autostart"])
+        self._max_model_bytes = int(values["max_model_bytes"])
         if self._control is not None:
             reconfigure(self._control, values, self.period)
+
+    def _limits_fit_model(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Refuse a limit or bound list that does not fit the running model's dimensions
+        (naming the parameter, its length and what it needs)."""
+        model = self.model
+        for parameter in parameters:
+            if model is not None and parameter.name in PER_DIMENSION:
+                try:
+                    check_per_dimension(parameter.name, list(parameter.value or []),
+                                        tuple(model.names_))
+                except LfdError as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
 
     def destroy_node(self) -> None:
         """Destroy the node and its state reader."""
@@ -251,23 +283,28 @@ class GeneratorNode(Node):
 
     @_guarded
     def _on_model(self, msg: String) -> None:
+        topic = f"topic {self._values['model_topic']}"
         try:
-            model = model_from_json(msg.data, f"topic {self._values['model_topic']}")
-        except (LfdError, ValueError) as err:
-            self.get_logger().error(f"rejected a model: {err}")
+            model = parse_model_json(msg.data, topic, self._max_model_bytes)
+        except LfdError as err:
+            self._last_refusal = str(err)
+            self.get_logger().error(f"rejected a model: {err}; keeping the "
+                                    f"{'previous one' if self.model else 'no model'}")
             return
-        self._accept_model(model, f"topic {self._values['model_topic']}")
+        self._accept_model(model, topic)
 
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
         if self.model is None or self._control is None:
-            self.get_logger().error("goal ignored: no model yet")
+            self._log.update("~/goal", "~/goal ignored: no model yet")
             return
         try:
-            goal = vet_goal(msg.data, self._control)
-        except ModelCheckError as err:
-            self.get_logger().error(f"goal refused: {err}")
+            goal = vet_goal(check_multi_array(msg, "~/goal", tuple(self.model.names_)),
+                            self._control)
+        except (LfdError, ModelCheckError) as err:
+            self._log.refused("~/goal", err)
             return
+        self._log.accepted("~/goal")
         self._control.set_goal(goal)
         if self.mode == "done":
             self.mode = "idle"
@@ -296,9 +333,8 @@ class GeneratorNode(Node):
         """The newest state (any age) as a :class:`StateSample`; None when there is none or
         it is malformed (logged, throttled)."""
         position = None if self._extract is None else self._state.read(self._extract)
+        self._log.update("state", self._state.problem or None)
         if position is None:
-            if self._state.problem:
-                self.get_logger().error(self._state.problem, throttle_duration_sec=1.0)
             return None
         return StateSample(position, self._state.measured_at)
 
@@ -308,9 +344,16 @@ class GeneratorNode(Node):
         if self.model is None or self._control is None:
             return False, "no model yet"
         sample, now = self._sample(), time.monotonic()
-        if (sample is None or now - sample.time > self._state_timeout
-                or not np.isfinite(sample.position).all()):
-            return False, "no fresh, finite robot state yet"
+        if sample is None:
+            return False, self._state.problem or "no robot state yet"
+        if now - sample.time > self._state_timeout:
+            stamps = self._state.stamps
+            timed = (f"; {stamps.describe()}" if stamps.verdict == "stamped"
+                     and stamps.lag > self._state_timeout else "")
+            return False, (f"robot state too old: {now - sample.time:.3f} s (state_timeout "
+                           f"{self._state_timeout:g} s){timed}")
+        if not np.isfinite(sample.position).all():
+            return False, "robot state has NaN/inf"
         self._control.begin(sample, now)
         self.mode = "running"
         self._done_publisher.publish(Bool(data=False))
@@ -367,9 +410,16 @@ class GeneratorNode(Node):
         started = time.perf_counter()
         now = time.monotonic()
         control = self._control
-        if control is None or not self._active or (self.mode != "running" and not (
-                self.mode == "idle" and self._autostart and self._begin()[0])):
+        if not self._active:
             return
+        if control is None:
+            self._log.update("wait", f"waiting for a model on {self._values['model_topic']}",
+                             "info")
+            return
+        if self.mode != "running":
+            self._log.update("wait", self._waiting_for(), "info")
+            if self.mode != "running":
+                return
         output = control.tick(self._sample(), now)
         if output.status != "moving" or self.watchdog_active:
             self._report(output)
@@ -387,22 +437,30 @@ class GeneratorNode(Node):
                              now + (finished - started) - self._state.received_at,
                              output.delay, output.speed)
 
+    def _waiting_for(self) -> str | None:
+        """Start now if autostart allows it; else what the generator waits for (None: it
+        does not wait: started, or done, or stopped)."""
+        if self.mode == "idle" and self._autostart:
+            started, why = self._begin()
+            return None if started else f"waiting to start: {why}"
+        if self.mode == "idle":
+            return "waiting for ~/start (autostart is false)"
+        return None
+
     def _report(self, output: ControlOutput) -> None:
-        """Log each change between moving and holding zero (with the reason), count NaN/inf."""
+        """Log a hold (zero commanded, with the reason) when it starts, at most once a
+        second while it lasts and when it ends; count NaN/inf."""
         status, reason = output.status, output.reason
         if status in ("moving", "done"):
-            if self.watchdog_active:
-                self.get_logger().info("moving again")
+            self._log.update("hold", None)
             self.watchdog_active, self.hold_reason = False, ""
             return
         if "NaN/inf" in reason:
             self.nonfinite_count += 1
         if status == "stale" and self._state.problem:
             reason = self._state.problem  # a malformed message, not a timing problem
-        if not self.watchdog_active or status != self._hold_status:
-            self.get_logger().warning(f"{reason}: commanding zero")
-        elif "NaN/inf" in reason or status == "error":
-            self.get_logger().error(f"{reason}: commanding zero", throttle_duration_sec=1.0)
+        level = "error" if "NaN/inf" in reason or status == "error" else "warning"
+        self._log.update("hold", f"{reason}: commanding zero", level)
         self.watchdog_active, self.hold_reason, self._hold_status = True, reason, status
 
     def _publish_zero(self, zero: FloatArray | None = None) -> None:

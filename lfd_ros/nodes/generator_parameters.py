@@ -11,9 +11,10 @@ from rclpy.parameter import Parameter
 from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 from lfd_ros.control.step import ControlSettings
 from lfd_ros.data import conversions as conv
+from lfd_ros.inbound import MAX_MODEL_BYTES, check_per_dimension
 from lfd_ros.nodes.parameters import Spec, in_range, one_of, subset_of
 
-__all__ = ["OUTPUTS", "SPECS", "STATE_SOURCES", "control_settings", "limits",
+__all__ = ["OUTPUTS", "PER_DIMENSION", "SPECS", "STATE_SOURCES", "control_settings", "limits",
            "norm_groups", "safety_for", "validate"]
 
 OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state",
@@ -29,6 +30,9 @@ SPECS = (
          read_only=True),
     Spec("model_file", "", "model JSON file to load at start ('' = wait for model_topic)",
          read_only=True),
+    Spec("max_model_bytes", MAX_MODEL_BYTES, "largest model JSON taken from model_topic or "
+         "model_file, bytes (a larger one is refused unread)",
+         check=in_range(1, 2**62)),
     Spec("state_source", "joint_state", "joint_state | pose | tf", read_only=True,
          check=one_of(*STATE_SOURCES)),
     Spec("state_topic", "/joint_states", "JointState or PoseStamped topic of the robot state",
@@ -134,8 +138,21 @@ def validate(values: dict[str, Any]) -> None:
         raise ValueError("workspace_lower and workspace_upper need the same length")
 
 
+#: The parameters that hold one value for all dimensions or one per model dimension.
+PER_DIMENSION = ("max_velocity", "max_acceleration", "workspace_lower", "workspace_upper")
+
+
 def safety_for(values: dict[str, Any], names: tuple[str, ...]) -> SafetyFilter:
-    """A safety filter with the limits of ``values`` for a model of dimensions ``names``."""
+    """A safety filter with the limits of ``values`` for a model of dimensions ``names``.
+
+    Raises
+    ------
+    InputError
+        A limit or bound list whose length does not fit ``names``
+        (:func:`lfd_ros.inbound.check_per_dimension`, naming the parameter).
+    """
+    for name in PER_DIMENSION:
+        check_per_dimension(name, values[name], names)
     return SafetyFilter(limits(values, norm_groups(names)), len(names))
 
 

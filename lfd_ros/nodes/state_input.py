@@ -23,9 +23,9 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from lfd_ros.control.prediction import measurement_time
 from lfd_ros.data import conversions as conv
 from lfd_ros.errors import LfdError
+from lfd_ros.inbound import JointSelector, StampCheck, check_pose
 from lfd_ros.nodes.latest_message import take_latest
 from lfd_ros.nodes.qos import STATE_QOS
 from lfd_ros.nodes.state_wire import (
@@ -41,10 +41,7 @@ FloatArray = NDArray[np.float64]
 #: Message (decoded bytes) → state vector (D,) in a model's dimensions (a new array).
 Extractor = Callable[[Any], FloatArray]
 
-__all__ = ["STAMP_MAX_LAG", "StateInput"]
-
-#: A header stamp more than this far behind its arrival (s) is taken as another clock's.
-STAMP_MAX_LAG = 1.0
+__all__ = ["StateInput"]
 
 
 def _wire(data: bytes, kind: type, decode: Callable[[bytes], Any]) -> JointStateWire | PoseWire:
@@ -59,33 +56,6 @@ def _wire(data: bytes, kind: type, decode: Callable[[bytes], Any]) -> JointState
             return JointStateWire(stamp, list(msg.name), np.asarray(msg.position, float),
                                   np.asarray(msg.velocity, float))
         return PoseWire(stamp, conv.pose_to_array(msg.pose))
-
-
-class JointPicker:
-    """The positions of the joints ``names``, in that order, from :class:`JointStateWire`
-    messages: the index is recomputed only when the message's ``name`` list is another
-    object (:class:`~lfd_ros.nodes.state_wire.JointStateDecoder` keeps it while the
-    publisher keeps its joints).
-
-    Raises
-    ------
-    MissingNameError
-        A joint is missing, or the message does not hold one position per name (the
-        message of :class:`lfd_ros.data.conversions.JointStateSelector`).
-    """
-
-    def __init__(self, names: tuple[str, ...], where: str) -> None:
-        self._selector = conv.JointStateSelector(names, where)
-        self._names_for: list[str] | None = None
-        self._index = np.empty(0, dtype=np.intp)
-
-    def __call__(self, msg: JointStateWire) -> FloatArray:
-        if msg.name is not self._names_for or len(msg.position) != len(msg.name):
-            self._selector(msg)  # raises with the reason if the message does not fit
-            self._index = np.array([msg.name.index(n) for n in self._selector.names],
-                                   dtype=np.intp)
-            self._names_for = msg.name
-        return msg.position.take(self._index).astype(np.float64, copy=False)
 
 
 class StateInput:
@@ -110,7 +80,8 @@ class StateInput:
         time.monotonic() of its arrival, s (-inf before one).
     measured_at : float
         When it was measured on that clock: its header stamp where the clocks agree
-        (:func:`lfd_ros.control.prediction.measurement_time`), else its arrival, s.
+        (:class:`lfd_ros.inbound.StampCheck`, whose decision is logged when it changes),
+        else its arrival, s.
     problem : str
         Why the newest message was refused by :meth:`read` ("" when it was not).
     """
@@ -122,6 +93,8 @@ class StateInput:
         self.message: JointStateWire | PoseWire | None = None
         self.received_at = self.measured_at = -np.inf
         self.problem = ""
+        self._logger = node.get_logger()
+        self.stamps = StampCheck(topic)
         self._tf: TransformListener | None = None
         self._reader: Node | None = None
         if source == "tf":
@@ -147,9 +120,10 @@ class StateInput:
         message = _wire(data, self._kind, self._decode)
         age = time.time() - received_wall
         received_at = time.monotonic() - (age if age > 0.0 else 0.0)
-        stamp_lag = received_wall - message.stamp if message.stamp else None
         self.message, self.received_at = message, received_at
-        self.measured_at = measurement_time(received_at, stamp_lag, STAMP_MAX_LAG)
+        self.measured_at = self.stamps.measured_at(received_at, received_wall, message.stamp)
+        if self.stamps.changed:
+            self._logger.info(self.stamps.describe())
 
     def names(self) -> tuple[str, ...] | None:
         """Dimension names the state offers (None: no joint state yet)."""
@@ -160,7 +134,9 @@ class StateInput:
 
     def extractor(self, names: tuple[str, ...]) -> Extractor:
         """Message → state vector in the dimensions ``names`` (joints by name, or pose
-        components).
+        components), through the inbound checks (:mod:`lfd_ros.inbound`: a JointState that
+        names a joint twice, a NaN position, a pose without a unit quaternion are refused
+        with an :class:`~lfd_ros.errors.InputError` naming the topic and field).
 
         Raises
         ------
@@ -168,12 +144,14 @@ class StateInput:
             ``names`` are not pose dimensions (``pose``, ``tf``).
         """
         if self.source == "joint_state":
-            return JointPicker(names, self.topic)
+            select = JointSelector(names, self.topic)
+            return lambda msg: select(msg).position
         index: Any = conv.pose_index(names, f"state_source {self.source}")
         if index == list(range(index[0], index[-1] + 1)):
             index = slice(index[0], index[-1] + 1)  # a view, e.g. x, y → [0:2]
         if self._tf is None:
-            return lambda msg: np.array(msg.pose[index], dtype=np.float64)
+            topic = self.topic
+            return lambda msg: check_pose(msg.pose, topic)[index]
         tf, base, tip = self._tf, self.base_frame, self.tip_frame
         return lambda _msg: tf.lookup(base, tip)[index]
 

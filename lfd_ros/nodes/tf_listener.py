@@ -18,7 +18,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from lfd_ros.data import conversions as conv
 from lfd_ros.data.tf_tree import TransformSeries, TransformTree
-from lfd_ros.errors import LfdError
+from lfd_ros.errors import InputError, LfdError
+from lfd_ros.inbound import check_pose
+from lfd_ros.nodes.condition_logger import ConditionLogger
 
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 TF_STATIC_QOS = QoSProfile(
@@ -37,14 +39,30 @@ class LatestTransforms:
         self._tree = TransformTree()
         #: time.monotonic() of the newest dynamic transform received.
         self.received_at = -np.inf
+        #: Why the last refused transform was refused ("" when none was).
+        self.problem = ""
 
     def add(self, msg: Any, static: bool) -> None:
-        """Store every transform of a TF message (``static``: from ``/tf_static``)."""
-        for transform in msg.transforms:
-            vector = conv.transform_to_array(transform.transform)
+        """Store every transform of a TF message (``static``: from ``/tf_static``) that
+        passes the inbound checks (frames named and distinct, finite translation, unit
+        rotation: :func:`lfd_ros.inbound.check_pose`); a refused one is skipped and
+        :attr:`problem` says why."""
+        topic = "/tf_static" if static else "/tf"
+        self.problem = ""
+        for i, transform in enumerate(msg.transforms):
+            parent, child = transform.header.frame_id, transform.child_frame_id
+            try:
+                if not parent or not child or parent == child:
+                    raise InputError(topic, f"transforms[{i}]", f"frames {parent!r} → "
+                                     f"{child!r}: both must be named and differ")
+                vector = check_pose(conv.transform_to_array(transform.transform), topic,
+                                    f"transforms[{i}].transform")
+            except InputError as err:
+                self.problem = str(err)
+                continue
             stamp = conv.stamp_to_seconds(transform.header.stamp)
-            self._tree.add(TransformSeries(transform.header.frame_id, transform.child_frame_id,
-                                           np.array([stamp]), vector[None, :], static))
+            self._tree.add(TransformSeries(parent, child, np.array([stamp]),
+                                           vector[None, :], static))
         if not static:
             self.received_at = time.monotonic()
 
@@ -67,6 +85,11 @@ class TransformListener(LatestTransforms):
                 "state_source tf needs the tf2_msgs package of a ROS 2 installation; it is "
                 "not among the PyPI wheels (use state_source pose with a PoseStamped topic)"
             ) from err
-        node.create_subscription(TFMessage, "/tf", lambda m: self.add(m, False), TF_QOS)
-        node.create_subscription(TFMessage, "/tf_static", lambda m: self.add(m, True),
+        self._log = ConditionLogger(node.get_logger())
+        node.create_subscription(TFMessage, "/tf", lambda m: self._take(m, False), TF_QOS)
+        node.create_subscription(TFMessage, "/tf_static", lambda m: self._take(m, True),
                                  TF_STATIC_QOS)
+
+    def _take(self, msg: Any, static: bool) -> None:
+        self.add(msg, static)
+        self._log.update("tf", f"transform refused: {self.problem}" if self.problem else None)
