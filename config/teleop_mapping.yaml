@@ -63,5 +63,6 @@ teleop_mapping:
     mode: teleoperation                     # teleoperation (the slave follows the master) | assistance
     assistance_model_file: ""               # assistance model JSON, loaded at start and when set ("" = none)
     assistance_model_topic: /learner/model  # std_msgs/String model JSON (the learner's ~/model); other model types are refused ("" = none)
+    max_model_bytes: 67108864               # larger model JSON is refused unread (64 MiB)
     assistance_gain: 1.0                    # g in [0, 1]: the share of the learned help (0 = none; fade it as the user improves)
     admittance_damping: [20.0]              # velocity / position interfaces: N m s/rad per slave joint, > 0

@@ -248,9 +248,10 @@ def test_nan_master_gives_zero_and_never_a_nan_command(ros: RosHarness) -> None:
     bad = MASTER_POSE.copy()
     bad[3] = math.nan
     master.positions = bad
-    assert ros.spin_until(lambda: teleop.nonfinite_count > 3 and commands.last_is_zero()
+    assert ros.spin_until(lambda: teleop.status == "holding" and commands.last_is_zero()
                           and efforts.last_is_zero(), timeout=30)
-    assert "NaN or inf" in teleop.hold_reason and "master position" in teleop.hold_reason
+    # refused where it comes in, naming the topic, the field, the index and the joint
+    assert "/master/joint_states: position[3]: 'master_j4' is nan" in teleop.hold_reason
     assert teleop.failed_ticks == 0
     master.positions = MASTER_POSE
     assert ros.spin_until(lambda: teleop.status == "tracking", timeout=30)

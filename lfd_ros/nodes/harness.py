@@ -53,6 +53,16 @@ class RosHarness:
         self.nodes.append(node)
         return node
 
+    def remove(self, node: Node) -> None:
+        """Stop spinning ``node``, run its ``on_exit`` (if it has one) and destroy it, as
+        when its process ends (e.g. to start it again)."""
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        shutdown = getattr(node, "on_exit", None)
+        if callable(shutdown):
+            shutdown()
+        node.destroy_node()
+
     def node(self, name: str) -> Node:
         """A plain helper node (for test publishers, subscriptions and clients)."""
         return self.add(rclpy.create_node, name)

@@ -86,8 +86,10 @@ from lfd_ros.control.teleoperation import (
     TeleopSettings,
 )
 from lfd_ros.data import conversions as conv
+from lfd_ros.errors import LfdError
+from lfd_ros.inbound import check_wrench, parse_model_json
 from lfd_ros.models.assistance import AssistanceModel
-from lfd_ros.models.serialization import model_from_json
+from lfd_ros.nodes.condition_logger import ConditionLogger
 from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.parameters import current_values, declare
 from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
@@ -137,6 +139,7 @@ class TeleopMappingNode(Node):
         self.assistance_model: AssistanceModel | None = None
         self.assistance: AssistanceControl | None = None
         self._last_tick = math.nan
+        self._log = ConditionLogger(self.get_logger())
         self._on_parameters_set([])
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.space = values["mapping_space"]
@@ -152,7 +155,9 @@ class TeleopMappingNode(Node):
         self.slave: JointStateInput | PoseInput
         state_type: Any
         if self.space == "pose":
-            self.master, self.slave, state_type = PoseInput(), PoseInput(), PoseStamped
+            self.master, self.slave = (PoseInput(values["master_state_topic"]),
+                                       PoseInput(values["slave_state_topic"]))
+            state_type = PoseStamped
             command_type: Any = (TwistStamped if values["command_interface"] == "velocity"
                                  else PoseStamped)
             feedback_type, feedback_topic = WrenchStamped, values["master_wrench_topic"]
@@ -186,6 +191,9 @@ class TeleopMappingNode(Node):
         self._channel_topics = (f"{self.get_fully_qualified_name()}/reference",
                                 f"{self.get_fully_qualified_name()}/slave_force")
         self._timer: Any = self.create_timer(self.period, self._tick)
+        self.get_logger().info(  # also the process's first log call (~70 ms), not in a tick
+            f"ready at {self.rate_hz:g} Hz: {values['mode']}, {self.space} space, master "
+            f"{values['master_state_topic']}, slave {values['slave_state_topic']}")
 
     def detach_control_timer(self) -> Callable[[], None]:
         """Remove the control timer and return the tick, for a
@@ -210,7 +218,8 @@ class TeleopMappingNode(Node):
             else PoseTeleoperation(settings))
         path = self._values["assistance_model_file"]
         if path and (not parameters or "assistance_model_file" in changed):
-            self._use_assistance(load_assistance(path, list(self._values["slave_joints"])),
+            self._use_assistance(load_assistance(path, list(self._values["slave_joints"]),
+                                                 int(self._values["max_model_bytes"])),
                                  f"file {path}")
         else:
             self._rebuild_assistance()
@@ -240,11 +249,14 @@ class TeleopMappingNode(Node):
     def _on_assistance_model(self, msg: String) -> None:
         """A model on ``assistance_model_topic``: used if it is an assistance model for the
         slave's joints, else refused with a log line (the last good model stays)."""
+        topic = self._values["assistance_model_topic"]
         try:
-            model = check_model(model_from_json(msg.data, "assistance_model_topic"),
+            model = check_model(parse_model_json(msg.data, f"topic {topic}",
+                                                 int(self._values["max_model_bytes"])),
                                 list(self._values["slave_joints"]))
-        except ValueError as err:
-            self.get_logger().error(f"assistance model refused: {err}")
+        except Exception as err:  # whatever the text holds, the node goes on
+            kept = "the previous one" if self.assistance_model else "no model"
+            self.get_logger().error(f"assistance model refused: {err}; keeping {kept}")
             return
         self._use_assistance(model, self._values["assistance_model_topic"])
 
@@ -275,8 +287,13 @@ class TeleopMappingNode(Node):
         self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        force, torque = msg.wrench.force, msg.wrench.torque
-        self._wrench = np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
+        topic = self._topics["contact_wrench_topic"]
+        try:
+            self._wrench = check_wrench(msg.wrench, topic)
+        except LfdError as err:
+            self._log.refused(topic, err)  # the wrench goes stale: the slave holds
+            return
+        self._log.accepted(topic)
         self._wrench_received_at = time.monotonic()
         if self.recorder.recording:
             self.recorder.wrench(self._topics["contact_wrench_topic"], time.time(),
@@ -441,23 +458,18 @@ class TeleopMappingNode(Node):
         self.recorder.effort(force_topic, stamp, force)
 
     def _report(self, output: TeleopOutput | PoseOutput | AssistanceOutput) -> None:
-        """Log each change between tracking and holding, with the reason."""
+        """Log a hold (with its reason) when it starts, at most once a second while it
+        lasts and when it ends; and the start of tracking."""
         nonfinite = "NaN or inf" in output.reason  # check_vector's wording
         if nonfinite:
             self.nonfinite_count += 1
-        if output.status != self.status or (output.status == HOLD
-                                            and output.reason != self.hold_reason):
-            if output.status == HOLD and output.reason == "disabled":
-                pass  # ~/disable said so already
-            elif output.status == HOLD:
-                self.get_logger().warning(f"{output.reason}: the slave holds, force zero")
-            else:
-                self.get_logger().info("assisting along the learned reference"
-                                       if self._values["mode"] == "assistance"
-                                       else "tracking the master")
-        elif nonfinite:
-            self.get_logger().error(f"{output.reason}: commanding zero",
-                                    throttle_duration_sec=1.0)
+        holding = output.status == HOLD and output.reason != "disabled"  # ~/disable said so
+        self._log.update("hold", f"{output.reason}: the slave holds, force zero"
+                         if holding else None, "error" if nonfinite else "warning")
+        if output.status != self.status and output.status != HOLD:
+            self.get_logger().info("assisting along the learned reference"
+                                   if self._values["mode"] == "assistance"
+                                   else "tracking the master")
         self.status, self.hold_reason = output.status, output.reason
         self.last_output = output
 

@@ -22,9 +22,9 @@ from lfd_ros.control.mapping import ORIENTATION_MODES, JointMapping, PoseMapping
 from lfd_ros.control.pid import PIDGains
 from lfd_ros.control.pose_teleoperation import PoseTeleoperation, PoseTeleopSettings
 from lfd_ros.control.teleoperation import COMMAND_INTERFACES, JointTeleoperation, TeleopSettings
+from lfd_ros.inbound import MAX_MODEL_BYTES, read_model_file
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.inputs import check_limit
-from lfd_ros.models.serialization import load_model
 from lfd_ros.nodes.parameters import Spec, in_range, one_of
 
 __all__ = ["MAPPING_SPACES", "MODES", "SPECS", "assistance_settings_from", "load_assistance",
@@ -136,6 +136,9 @@ SPECS = (
          "('' = none)"),
     Spec("assistance_model_topic", "/learner/model", "std_msgs/String model JSON (the "
          "learner's ~/model); other model types are refused ('' = none)", read_only=True),
+    Spec("max_model_bytes", MAX_MODEL_BYTES, "largest assistance model JSON taken from the "
+         "topic or the file, bytes (a larger one is refused unread)",
+         check=in_range(1, 2**62)),
     Spec("assistance_gain", 1.0, "assistance: g in [0, 1], the share of the learned help "
          "(0 = none; fade it as the user improves)", check=in_range(0.0, 1.0)),
     Spec("admittance_damping", [20.0], "assistance, velocity and position interfaces: the "
@@ -338,12 +341,13 @@ def _broadcast(entries: list[float], size: int) -> list[float]:
     return [float(v) for v in entries] * (size if len(entries) == 1 else 1)
 
 
-def load_assistance(path: str, slave_joints: list[str]) -> AssistanceModel:
+def load_assistance(path: str, slave_joints: list[str], max_bytes: int = MAX_MODEL_BYTES
+                    ) -> AssistanceModel:
     """The assistance model in the JSON file ``path``, checked against the slave's joints;
     ValueError naming the file and what is wrong."""
     try:
-        return check_model(load_model(path), slave_joints)
-    except (OSError, ValueError) as err:
+        return check_model(read_model_file(path, max_bytes), slave_joints)
+    except ValueError as err:  # ModelFormatError included
         raise ValueError(f"assistance_model_file: {err}") from err
 
 
@@ -356,4 +360,5 @@ def validate(values: dict[str, Any]) -> None:
             raise ValueError("mode assistance needs mapping_space joint")
         assistance_settings_from(values, period)
     if values["assistance_model_file"]:
-        load_assistance(values["assistance_model_file"], list(values["slave_joints"]))
+        load_assistance(values["assistance_model_file"], list(values["slave_joints"]),
+                        int(values["max_model_bytes"]))
