@@ -200,9 +200,8 @@ def test_stale_missing_and_nan_states_a_failing_tick_and_stop_give_zero_never_na
     arm.active = True
     assert ros.spin_until(forces.last_is_pushing, timeout=60)
     arm.position = [math.nan, -1.0]  # NaN
-    assert ros.spin_until(lambda: "NaN or inf" in therapist.reason and forces.last_is_zero(),
-                          timeout=60), therapist.reason
-    assert therapist.nonfinite_count > 0
+    assert ros.spin_until(lambda: "position[0]: 'a' is nan" in therapist.reason  # refused
+                          and forces.last_is_zero(), timeout=60), therapist.reason  # on entry
     arm.position = [1.0, -1.0]
     assert ros.spin_until(forces.last_is_pushing, timeout=60)
 

@@ -95,6 +95,7 @@ from lfd_ros.control.scripted_human import (
 from lfd_ros.control.waypoints import minimum_jerk
 from lfd_ros.data import conversions as conv
 from lfd_ros.models.inputs import check_per_axis
+from lfd_ros.nodes.condition_logger import ConditionLogger
 from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
@@ -376,11 +377,13 @@ class ScriptedHumanNode(Node):
     ``~/start`` at the last tick, None when not started), ``reason`` (why the force is zero,
     "" while pushing), ``correction_reason`` (therapist: why there is no correction, ""
     while correcting), ``last_effort`` (D,) the last force published, ``failed_ticks``,
-    ``nonfinite_count`` (ticks zeroed for a NaN/inf state), ``human`` (the core objects).
+    ``nonfinite_count`` (ticks zeroed for a NaN/inf value the core computed; a NaN state is
+    refused where it comes in and ``reason`` names it), ``human`` (the core objects).
     """
 
     def __init__(self, node_name: str = "scripted_human", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        self._log = ConditionLogger(self.get_logger())
         values = declare(self, SPECS, self._validate)
         self.role = values["role"]
         self.joint_names = tuple(values["joint_names"])
@@ -528,15 +531,16 @@ class ScriptedHumanNode(Node):
         return slave_map.to_master(position, velocity, reference)
 
     def _report(self, reason: str) -> None:
-        """Log each change between pushing and zero, with the reason."""
-        if reason == self.reason:
-            return
-        if not reason:
-            self.get_logger().info(f"{self.role}: pushing")
-        elif reason in ("not started", "stopped", "shutting down"):
-            self.get_logger().info(f"{self.role} {reason}: zero force")
-        else:
-            self.get_logger().warning(f"{reason}: zero force")
+        """Log the start of pushing and of a deliberate pause; a hold for a missing, old
+        or refused state at its start, once a second while it lasts and at its end."""
+        deliberate = reason in ("not started", "stopped", "shutting down")
+        self._log.update("hold", f"{reason}: zero force" if reason and not deliberate
+                         else None)
+        if reason != self.reason:
+            if not reason:
+                self.get_logger().info(f"{self.role}: pushing")
+            elif deliberate:
+                self.get_logger().info(f"{self.role} {reason}: zero force")
         self.reason = reason
 
     def _publish(self, effort: FloatArray | None, reason: str) -> None:

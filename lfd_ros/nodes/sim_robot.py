@@ -108,6 +108,10 @@ from std_srvs.srv import Trigger
 from lfd_ros.control.mass_damper import MassDamper, MassDamperSettings
 from lfd_ros.data import conversions as conv
 from lfd_ros.data import quaternion
+from lfd_ros.errors import LfdError
+from lfd_ros.inbound import check_multi_array, check_pose, check_twist, check_wrench
+from lfd_ros.inbound.geometry import pose_vector
+from lfd_ros.nodes.condition_logger import ConditionLogger
 from lfd_ros.nodes.parameters import Check, Spec, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS
 
@@ -224,6 +228,7 @@ class SimRobotNode(Node):
                                          if self.interface == "effort" else None)
         self._publisher = self.create_publisher(
             JointState if self.mode == "joint" else PoseStamped, values["state_topic"], 10)
+        self._log = ConditionLogger(self.get_logger())
         self._subscribe(values["command_topic"])
         self._last_step = time.monotonic()
         self.create_timer(self._dt, self._step)
@@ -237,6 +242,7 @@ class SimRobotNode(Node):
     def _subscribe(self, topic: str) -> None:
         """The command subscription of this mode and interface (and the external force's)."""
         force_topic = self._values["external_force_topic"]
+        self._command_topic, self._force_topic = topic, force_topic
         if self.mode == "joint":
             self.create_subscription(Float64MultiArray, topic, self._on_joint_command,
                                      COMMAND_QOS)
@@ -315,15 +321,20 @@ class SimRobotNode(Node):
             effect = max(effect, self._pending[-1][0])
         self._pending.append((effect, command))
 
+    def _refused(self, topic: str, err: LfdError) -> None:
+        """A command or force message refused by the inbound checks: logged (at its
+        start, once a second, at its end), the previous command stands until its
+        ``command_timeout``."""
+        self._log.refused(topic, err)
+
     def _on_joint_command(self, msg: Float64MultiArray) -> None:
-        command = np.asarray(msg.data, dtype=np.float64)
-        if command.shape != (len(self.joint_names),) or not np.isfinite(command).all():
-            self.get_logger().error(
-                f"command ignored: needs {len(self.joint_names)} finite values "
-                f"({', '.join(self.joint_names)}), got {command.tolist()}",
-                throttle_duration_sec=1.0,
-            )
+        topic = self._command_topic
+        try:
+            command = check_multi_array(msg, topic, self.joint_names)
+        except LfdError as err:
+            self._refused(topic, err)
             return
+        self._log.accepted(topic)
         self._queue(command)
 
     def _queue_force(self, force: np.ndarray) -> None:
@@ -332,47 +343,53 @@ class SimRobotNode(Node):
         self._force_pending.append((time.monotonic(), force))
 
     def _on_joint_force(self, msg: Float64MultiArray) -> None:
-        force = np.asarray(msg.data, dtype=np.float64)
-        if force.shape != (len(self.joint_names),) or not np.isfinite(force).all():
-            self.get_logger().error(
-                f"external force ignored: needs {len(self.joint_names)} finite values "
-                f"({', '.join(self.joint_names)}), got {force.tolist()}",
-                throttle_duration_sec=1.0,
-            )
+        topic = self._force_topic
+        try:
+            force = check_multi_array(msg, topic, self.joint_names)
+        except LfdError as err:
+            self._refused(topic, err)
             return
+        self._log.accepted(topic)
         self._queue_force(force)
 
     def _on_wrench_command(self, msg: WrenchStamped) -> None:
-        force = conv.point_to_array(msg.wrench.force)
-        if not np.isfinite(force).all():
-            self.get_logger().error("effort command ignored: NaN/inf force",
-                                    throttle_duration_sec=1.0)
+        topic = self._command_topic
+        try:
+            force = check_wrench(msg.wrench, topic)[:3]
+        except LfdError as err:
+            self._refused(topic, err)
             return
+        self._log.accepted(topic)
         self._queue(force)
 
     def _on_wrench_force(self, msg: WrenchStamped) -> None:
-        force = conv.point_to_array(msg.wrench.force)
-        if not np.isfinite(force).all():
-            self.get_logger().error("external force ignored: NaN/inf force",
-                                    throttle_duration_sec=1.0)
+        topic = self._force_topic
+        try:
+            force = check_wrench(msg.wrench, topic)[:3]
+        except LfdError as err:
+            self._refused(topic, err)
             return
+        self._log.accepted(topic)
         self._queue_force(force)
 
     def _on_pose_target(self, msg: PoseStamped) -> None:
-        target = conv.pose_to_array(msg.pose)
-        if not np.isfinite(target).all() or not np.linalg.norm(target[3:]) > 0:
-            self.get_logger().error("pose target ignored: NaN/inf or zero quaternion",
-                                    throttle_duration_sec=1.0)
+        topic = self._command_topic
+        try:
+            target = check_pose(pose_vector(msg.pose), topic)
+        except LfdError as err:
+            self._refused(topic, err)
             return
-        target[3:] = quaternion.normalize(target[3:])
+        self._log.accepted(topic)
         self._queue(target)
 
     def _on_twist(self, msg: TwistStamped) -> None:
-        velocity = np.concatenate([conv.point_to_array(msg.twist.linear),
-                                   conv.point_to_array(msg.twist.angular)])
-        if not np.isfinite(velocity).all():
-            self.get_logger().error("twist ignored: NaN/inf", throttle_duration_sec=1.0)
+        topic = self._command_topic
+        try:
+            velocity = check_twist(msg.twist, topic)
+        except LfdError as err:
+            self._refused(topic, err)
             return
+        self._log.accepted(topic)
         self._queue(velocity)
 
     # One step ---------------------------------------------------------------------------
