@@ -17,7 +17,7 @@ import pytest
 
 from lfd_ros.control.model_check import ModelCheckError, dry_run, model_starts
 from lfd_ros.control.plant import ClosedLoopRun, DelayedRobot, run_closed_loop
-from lfd_ros.control.prediction import CommandHistory, measurement_time
+from lfd_ros.control.prediction import CommandHistory
 from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 from lfd_ros.control.step import ControlSettings, ControlStep, StateSample, speed_factor
 from lfd_ros.control.tracking import ReferenceTracking, StateFeedback
@@ -115,15 +115,6 @@ def test_command_history_integrates_the_held_commands() -> None:
     np.testing.assert_allclose(history.displacement(4.5, 5.0), [-0.5, -0.5], atol=1e-12)
     with pytest.raises(ValueError, match="horizon"):
         CommandHistory(2, horizon=0.0)
-
-
-def test_measurement_time_trusts_agreeing_stamps_only() -> None:
-    assert measurement_time(10.0, 0.03, max_lag=1.0) == pytest.approx(9.97)
-    assert measurement_time(10.0, -0.001, max_lag=1.0) == 10.0  # within clock granularity
-    assert measurement_time(10.0, -5.0, max_lag=1.0) == 10.0  # a stamp from the future
-    assert measurement_time(10.0, 3600.0, max_lag=1.0) == 10.0  # another clock
-    assert measurement_time(10.0, None, max_lag=1.0) == 10.0  # no stamp
-    assert measurement_time(10.0, math.nan, max_lag=1.0) == 10.0
 
 
 def test_speed_factor_falls_with_the_delay_beyond_full_speed() -> None:

@@ -212,6 +212,9 @@ def test_stamp_decisions_and_when_they_change() -> None:
     assert "another clock" in check.describe()
     assert check.measured_at(11.0, 1001.0, 1002.0) == 11.0 and check.verdict == AHEAD
     assert check.measured_at(11.0, 1001.0, 0.0) == 11.0 and check.verdict == UNSTAMPED
+    assert check.measured_at(11.0, 1001.0, math.nan) == 11.0 and check.verdict == UNSTAMPED
+    # within the clocks' granularity a stamp just after its arrival is the same clock
+    assert check.measured_at(11.0, 1001.0, 1001.001) == 11.0 and check.verdict == STAMPED
 
 
 # ------------------------------------------------------------------ condition log

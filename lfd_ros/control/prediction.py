@@ -9,8 +9,8 @@ integrating plant)::
     x̂ = y + ∫_{t_y − d_a}^{now} u(t) dt,        t_y = now − d_s (when y was measured)
 
 with ``u`` the piecewise-constant commands already sent. :class:`CommandHistory` keeps
-those commands and their running integral; :func:`measurement_time` turns a message's
-header stamp and arrival into ``t_y``.
+those commands and their running integral; :class:`lfd_ros.inbound.StampCheck` turns a
+message's header stamp and arrival into ``t_y``.
 """
 
 from __future__ import annotations
@@ -23,39 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["STAMP_TOLERANCE", "CommandHistory", "measurement_time"]
-
-#: How far a header stamp may lie after its arrival (clock granularity, s) and still be
-#: taken as the same clock.
-STAMP_TOLERANCE = 2e-3
-
-
-def measurement_time(received: float, stamp_lag: float | None, max_lag: float) -> float:
-    """When a state sample was measured, on the clock of ``received`` (s).
-
-    Parameters
-    ----------
-    received : float
-        Arrival time of the sample, s (the caller's monotonic clock).
-    stamp_lag : float or None
-        Arrival wall time minus the header stamp, s; None when the message has no stamp
-        (or a zero one).
-    max_lag : float
-        Largest lag believed, s. A stamp in the future (beyond :data:`STAMP_TOLERANCE`),
-        or more than ``max_lag`` in the past, comes from a clock that does not agree with
-        this one (simulated time, an unsynchronised robot PC): the arrival time is used.
-
-    Returns
-    -------
-    float
-        ``received − stamp_lag`` when the clocks agree, else ``received``.
-    """
-    if stamp_lag is None or not math.isfinite(stamp_lag):
-        return received
-    if -STAMP_TOLERANCE <= stamp_lag <= max_lag:
-        return received - max(stamp_lag, 0.0)
-    return received
-
+__all__ = ["CommandHistory"]
 
 class CommandHistory:
     """The velocity commands sent over the last ``horizon`` seconds, each held until the

@@ -11,7 +11,7 @@ Each tick, at monotonic time ``now`` (s), with ``T`` the nominal period:
    observed. A **stalled loop** (``dt > state_timeout``: the process was not scheduled)
    → zero too: the command that stood meanwhile had no fresh feedback.
 3. **Delay** ``d = (now − t_y) + d_a``: the sample's age (from its header stamp where the
-   clocks agree, else its arrival; :func:`lfd_ros.control.prediction.measurement_time`) plus the
+   clocks agree, else its arrival; :class:`lfd_ros.inbound.StampCheck`) plus the
    robot's known actuation delay ``d_a``.
 4. **Prediction** (``delay_compensation``): ``x̂ = y + ∫_{t_y − d_a}^{now} u dt`` over the
    commands already sent (:class:`lfd_ros.control.prediction.CommandHistory`).

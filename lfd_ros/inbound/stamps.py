@@ -1,10 +1,10 @@
 """Header stamps in: when a state was measured, compared with its arrival and the clock.
 
-A stamp is believed when it lies between :data:`~lfd_ros.control.prediction.
-STAMP_TOLERANCE` s after the message's arrival and ``max_lag`` s before it: the state was
-measured then (``lag`` = arrival − stamp is its age on arrival). Otherwise the stamps come
-from a clock that does not agree with this one (simulated time, an unsynchronised robot
-PC) and the arrival is used; a zero stamp (unset) means the arrival too.
+A stamp is believed when it lies between :data:`STAMP_TOLERANCE` s after the message's
+arrival and ``max_lag`` s before it: the state was measured then (``lag`` = arrival −
+stamp is its age on arrival). Otherwise the stamps come from a clock that does not agree
+with this one (simulated time, an unsynchronised robot PC) and the arrival is used; a
+zero stamp (unset) means the arrival too.
 
 Each decision is a *verdict*; :attr:`StampCheck.changed` says when a message's verdict
 differs from the previous message's, so a node logs the decision once (with
@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import math
 
-from lfd_ros.control.prediction import STAMP_TOLERANCE
+__all__ = ["AHEAD", "BEHIND", "STAMPED", "STAMP_MAX_LAG", "STAMP_TOLERANCE", "UNSTAMPED",
+           "StampCheck"]
 
-__all__ = ["AHEAD", "BEHIND", "STAMPED", "STAMP_MAX_LAG", "UNSTAMPED", "StampCheck"]
+#: How far a header stamp may lie after its arrival (clock granularity, s) and still be
+#: taken as the same clock.
+STAMP_TOLERANCE = 2e-3
 
 #: A header stamp more than this far behind its arrival (s) is taken as another clock's.
 STAMP_MAX_LAG = 1.0
