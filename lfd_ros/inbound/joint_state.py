@@ -94,8 +94,9 @@ class JointSelector:
         picked = array.take(self._index)
         return picked if np.isfinite(picked).all() else None
 
-    def __call__(self, msg: Any) -> JointReading:
-        """The wanted joints of ``msg``; see the class docstring for what is refused."""
+    def positions(self, msg: Any) -> FloatArray:
+        """The wanted joints' positions (J,) of ``msg`` (what a control tick needs); see
+        the class docstring for what is refused."""
         names = msg.name
         if names is not self._names and names != self._names:
             self._names = None
@@ -110,5 +111,11 @@ class JointSelector:
             bad = int(np.flatnonzero(~np.isfinite(picked))[0])
             raise InputError(self.source, "position", f"{self.wanted[bad]!r} is "
                              f"{picked[bad]}", index=int(self._index[bad]))
-        return JointReading(picked, self._pick(msg.velocity, n_names),
+        return picked
+
+    def __call__(self, msg: Any) -> JointReading:
+        """The wanted joints' positions, velocities and efforts of ``msg``."""
+        position = self.positions(msg)
+        n_names = len(msg.name)
+        return JointReading(position, self._pick(msg.velocity, n_names),
                             self._pick(getattr(msg, "effort", ()), n_names))

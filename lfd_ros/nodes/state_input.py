@@ -144,8 +144,7 @@ class StateInput:
             ``names`` are not pose dimensions (``pose``, ``tf``).
         """
         if self.source == "joint_state":
-            select = JointSelector(names, self.topic)
-            return lambda msg: select(msg).position
+            return JointSelector(names, self.topic).positions
         index: Any = conv.pose_index(names, f"state_source {self.source}")
         if index == list(range(index[0], index[-1] + 1)):
             index = slice(index[0], index[-1] + 1)  # a view, e.g. x, y → [0:2]
