@@ -315,6 +315,8 @@ class GeneratorNode(Node):
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         try:
             response.success, response.message = self._begin()
+            if not response.success:  # a caller may not read the answer: say it here too
+                self.get_logger().warning(f"~/start refused: {response.message}")
         except Exception as err:  # e.g. a model that cannot start from this state
             self.get_logger().error(f"~/start failed: {type(err).__name__}: {err}")
             self._publish_zero()
