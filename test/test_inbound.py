@@ -231,3 +231,13 @@ def test_a_condition_is_logged_at_its_start_at_most_once_a_second_and_at_its_end
     assert end.end and end.text == "state 2.095 s old: over after 2.5 s"
     assert log.update("hold", None, 2.6) is None
     assert log.update("hold", "again", 3.0).text == "again"
+
+
+def test_an_update_too_soon_for_a_line_is_said_once_the_interval_has_passed() -> None:
+    log = ConditionLog(interval=1.0)
+    assert log.update("/cmd", "refused: 2 values", 0.0).text == "refused: 2 values"
+    assert log.update("/cmd", "refused: nan", 0.3) is None  # too soon: kept for later
+    assert log.due(0.9) == []
+    (line,) = log.due(1.0)
+    assert line.text == "refused: nan (for 1.0 s)" and line.key == "/cmd"
+    assert log.due(2.5) == []  # nothing new since: no more reminders

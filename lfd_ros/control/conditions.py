@@ -9,7 +9,10 @@ duration, and while it lasts at most one reminder per ``interval`` — never one
     line = log.update("state", "robot state is 0.53 s old", now + 0.005)  # → None
     line = log.update("state", None, now + 2.0)  # → "robot state is 0.53 s old: over after 2.0 s"
 
-Texts may carry changing numbers (an age); the reminder logs the newest text.
+Texts may carry changing numbers (an age); the reminder logs the newest text. An update
+that came too soon after the last line is not lost: :meth:`ConditionLog.due` gives its
+reminder once the interval has passed, even if nothing more comes (a short burst of
+refused messages is still said, within ``interval``).
 """
 
 from __future__ import annotations
@@ -21,18 +24,21 @@ __all__ = ["ConditionLog", "LogLine"]
 
 @dataclass(frozen=True)
 class LogLine:
-    """A line to log: ``text``, and whether it reports the ``end`` of a condition (info)
-    rather than its start or a reminder (warning)."""
+    """A line to log: ``text``, whether it reports the ``end`` of a condition (info)
+    rather than its start or a reminder (warning), and the condition's ``key``."""
 
     text: str
     end: bool = False
+    key: str = ""
 
 
 @dataclass
 class _Condition:
+    key: str
     text: str
     started: float
     logged: float
+    pending: bool = False  # an update not yet logged
 
 
 class ConditionLog:
@@ -62,12 +68,24 @@ class ConditionLog:
                 return None
             del self._active[key]
             return LogLine(f"{condition.text}: over after {now - condition.started:.1f} s",
-                           end=True)
+                           end=True, key=key)
         if condition is None:
-            self._active[key] = _Condition(text, now, now)
-            return LogLine(text)
+            self._active[key] = _Condition(key, text, now, now)
+            return LogLine(text, key=key)
         condition.text = text
         if now - condition.logged >= self.interval:
-            condition.logged = now
-            return LogLine(f"{text} (for {now - condition.started:.1f} s)")
+            return self._remind(condition, now)
+        condition.pending = True
         return None
+
+    def due(self, now: float) -> list[LogLine]:
+        """The reminders of conditions updated since their last line, now that
+        ``interval`` has passed since it (call it every fraction of the interval)."""
+        return [self._remind(condition, now) for condition in self._active.values()
+                if condition.pending and now - condition.logged >= self.interval]
+
+    @staticmethod
+    def _remind(condition: _Condition, now: float) -> LogLine:
+        condition.logged, condition.pending = now, False
+        return LogLine(f"{condition.text} (for {now - condition.started:.1f} s)",
+                       key=condition.key)

@@ -8,32 +8,44 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from lfd_ros.control.conditions import ConditionLog
+from lfd_ros.control.conditions import ConditionLog, LogLine
 
 __all__ = ["ConditionLogger"]
 
 
 class ConditionLogger:
-    """Logs conditions of one node; ``logger`` is ``node.get_logger()``.
+    """Logs conditions of ``node`` on its logger; a timer of the node (4 per ``interval``)
+    says the reminders that are due (:meth:`ConditionLog.due`).
 
     Parameters
     ----------
-    logger : rclpy logger
-        Where the lines go: a start or reminder at ``level``, an end at info.
+    node : rclpy.node.Node
+        Whose logger the lines go to: a start or reminder at the level given, an end at
+        info.
     interval : float, optional
         Shortest time between two lines about one lasting condition, s.
     """
 
-    def __init__(self, logger: Any, interval: float = 1.0) -> None:
-        self._logger = logger
+    def __init__(self, node: Any, interval: float = 1.0) -> None:
+        self._logger = node.get_logger()
         self._log = ConditionLog(interval)
+        self._levels: dict[str, str] = {}
+        node.create_timer(interval / 4, self.flush)
+
+    def flush(self) -> None:
+        """Log the reminders that are due."""
+        for line in self._log.due(time.monotonic()):
+            self._emit(line, self._levels.get(line.key, "warning"))
 
     def update(self, key: str, text: str | None, level: str = "warning",
                now: float | None = None) -> None:
         """The condition ``key`` holds with ``text`` (None: it does not); logs if due."""
+        self._levels[key] = level
         line = self._log.update(key, text, time.monotonic() if now is None else now)
-        if line is None:
-            return
+        if line is not None:
+            self._emit(line, level)
+
+    def _emit(self, line: LogLine, level: str) -> None:
         # One call site per severity: rclpy refuses a call site whose severity changes.
         if line.end or level == "info":
             self._logger.info(line.text)

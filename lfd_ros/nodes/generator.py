@@ -146,7 +146,7 @@ class GeneratorNode(Node):
         self.period = 1.0 / self.rate_hz
         self.model: MotionModel | None = None
         self._control: ControlStep | None = None
-        self._log = ConditionLogger(self.get_logger())
+        self._log = ConditionLogger(self)
         self._on_parameters_set([])
         self.add_on_set_parameters_callback(self._limits_fit_model)
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -172,7 +172,8 @@ class GeneratorNode(Node):
             ``model_file`` cannot be read or its model is refused (with the reason).
         """
         values = self._values
-        self._state = StateInput(self, values["state_source"], values["state_topic"],
+        self._state = StateInput(self, values["state_source"],
+                                 self.resolve_topic_name(values["state_topic"]),
                                  values["base_frame"], values["tip_frame"])
         self._outputs = CommandOutputs(self, values)
         self._trajectory = TrajectoryStream(
@@ -182,7 +183,8 @@ class GeneratorNode(Node):
             lambda: self._state_timeout)
         self._markers = MarkerPublisher(self, values)
         self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
-        self.create_subscription(Float64MultiArray, "~/goal", self._on_goal, 10)
+        self._goal_topic = self.resolve_topic_name("~/goal")
+        self.create_subscription(Float64MultiArray, self._goal_topic, self._on_goal, 10)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
@@ -296,15 +298,15 @@ class GeneratorNode(Node):
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
         if self.model is None or self._control is None:
-            self._log.update("~/goal", "~/goal ignored: no model yet")
+            self._log.update(self._goal_topic, f"{self._goal_topic} ignored: no model yet")
             return
         try:
-            goal = vet_goal(check_multi_array(msg, "~/goal", tuple(self.model.names_)),
+            goal = vet_goal(check_multi_array(msg, self._goal_topic, tuple(self.model.names_)),
                             self._control)
         except (LfdError, ModelCheckError) as err:
-            self._log.refused("~/goal", err)
+            self._log.refused(self._goal_topic, err)
             return
-        self._log.accepted("~/goal")
+        self._log.accepted(self._goal_topic)
         self._control.set_goal(goal)
         if self.mode == "done":
             self.mode = "idle"

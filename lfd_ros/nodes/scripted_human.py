@@ -383,7 +383,7 @@ class ScriptedHumanNode(Node):
 
     def __init__(self, node_name: str = "scripted_human", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        self._log = ConditionLogger(self.get_logger())
+        self._log = ConditionLogger(self)
         values = declare(self, SPECS, self._validate)
         self.role = values["role"]
         self.joint_names = tuple(values["joint_names"])
@@ -399,11 +399,12 @@ class ScriptedHumanNode(Node):
         self._idle_reason = "not started"
         self._on_parameters_set([])
         self.add_post_set_parameters_callback(self._on_parameters_set)
-        self.arm = ArmState(self.joint_names, values["state_topic"])
+        self.arm = ArmState(self.joint_names, self.resolve_topic_name(values["state_topic"]))
         self.create_subscription(JointState, values["state_topic"], self.arm.take, STATE_QOS)
         self.slave: ArmState | None = None
         if self.human.slave is not None:
-            self.slave = ArmState(self.human.slave.names, values["slave_state_topic"])
+            self.slave = ArmState(self.human.slave.names,
+                                  self.resolve_topic_name(values["slave_state_topic"]))
             self.create_subscription(JointState, values["slave_state_topic"], self.slave.take,
                                      STATE_QOS)
         self._force = self.create_publisher(Float64MultiArray, values["force_topic"],

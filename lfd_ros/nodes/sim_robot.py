@@ -228,7 +228,7 @@ class SimRobotNode(Node):
                                          if self.interface == "effort" else None)
         self._publisher = self.create_publisher(
             JointState if self.mode == "joint" else PoseStamped, values["state_topic"], 10)
-        self._log = ConditionLogger(self.get_logger())
+        self._log = ConditionLogger(self)
         self._subscribe(values["command_topic"])
         self._last_step = time.monotonic()
         self.create_timer(self._dt, self._step)
@@ -242,7 +242,8 @@ class SimRobotNode(Node):
     def _subscribe(self, topic: str) -> None:
         """The command subscription of this mode and interface (and the external force's)."""
         force_topic = self._values["external_force_topic"]
-        self._command_topic, self._force_topic = topic, force_topic
+        self._command_topic = self.resolve_topic_name(topic)
+        self._force_topic = self.resolve_topic_name(force_topic)
         if self.mode == "joint":
             self.create_subscription(Float64MultiArray, topic, self._on_joint_command,
                                      COMMAND_QOS)

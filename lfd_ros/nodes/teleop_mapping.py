@@ -139,7 +139,7 @@ class TeleopMappingNode(Node):
         self.assistance_model: AssistanceModel | None = None
         self.assistance: AssistanceControl | None = None
         self._last_tick = math.nan
-        self._log = ConditionLogger(self.get_logger())
+        self._log = ConditionLogger(self)
         self._on_parameters_set([])
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.space = values["mapping_space"]
@@ -155,15 +155,18 @@ class TeleopMappingNode(Node):
         self.slave: JointStateInput | PoseInput
         state_type: Any
         if self.space == "pose":
-            self.master, self.slave = (PoseInput(values["master_state_topic"]),
-                                       PoseInput(values["slave_state_topic"]))
+            self.master, self.slave = (
+                PoseInput(self.resolve_topic_name(values["master_state_topic"])),
+                PoseInput(self.resolve_topic_name(values["slave_state_topic"])))
             state_type = PoseStamped
             command_type: Any = (TwistStamped if values["command_interface"] == "velocity"
                                  else PoseStamped)
             feedback_type, feedback_topic = WrenchStamped, values["master_wrench_topic"]
         else:
-            self.master = JointStateInput(values["master_joints"], values["master_state_topic"])
-            self.slave = JointStateInput(values["slave_joints"], values["slave_state_topic"])
+            self.master = JointStateInput(values["master_joints"],
+                                          self.resolve_topic_name(values["master_state_topic"]))
+            self.slave = JointStateInput(values["slave_joints"],
+                                         self.resolve_topic_name(values["slave_state_topic"]))
             state_type, command_type = JointState, Float64MultiArray
             feedback_type, feedback_topic = Float64MultiArray, values["master_effort_topic"]
         self.create_subscription(state_type, values["master_state_topic"], self._on_master,
@@ -287,7 +290,7 @@ class TeleopMappingNode(Node):
         self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        topic = self._topics["contact_wrench_topic"]
+        topic = self.resolve_topic_name(self._topics["contact_wrench_topic"])
         try:
             self._wrench = check_wrench(msg.wrench, topic)
         except LfdError as err:

@@ -85,7 +85,7 @@ class TransformListener(LatestTransforms):
                 "state_source tf needs the tf2_msgs package of a ROS 2 installation; it is "
                 "not among the PyPI wheels (use state_source pose with a PoseStamped topic)"
             ) from err
-        self._log = ConditionLogger(node.get_logger())
+        self._log = ConditionLogger(node)
         node.create_subscription(TFMessage, "/tf", lambda m: self._take(m, False), TF_QOS)
         node.create_subscription(TFMessage, "/tf_static", lambda m: self._take(m, True),
                                  TF_STATIC_QOS)
