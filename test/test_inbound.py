@@ -55,10 +55,12 @@ def test_a_repeated_joint_name_is_refused_whatever_order_the_values_come_in() ->
 
 def test_joints_are_picked_by_name_in_the_wanted_order() -> None:
     select = JointSelector(["b", "a"], "/js")
-    reading = select(joint_state(["a", "finger", "b"], [1.0, math.nan, 2.0], [0.1, 0.0, 0.2]))
-    assert reading.position.tolist() == [2.0, 1.0]  # a NaN in an unused joint is no matter
+    reading = select(joint_state(["a", "finger", "b"], [1.0, 0.0, 2.0], [0.1, 0.0, 0.2]))
+    assert reading.position.tolist() == [2.0, 1.0]
     assert reading.velocity.tolist() == [0.2, 0.1]
     assert reading.effort is None
+    with pytest.raises(InputError, match=r"/js: position\[1\]: 'finger' is nan"):
+        select(joint_state(["a", "finger", "b"], [1.0, math.nan, 2.0]))  # unused, still bad
 
 
 def test_velocities_not_one_per_name_or_not_finite_are_ignored() -> None:
@@ -93,8 +95,8 @@ def test_any_joint_state_is_refused_with_input_error_or_read_finite(names, value
         reading = select(joint_state(names, values))
     except (InputError, MissingNameError):
         return
-    assert len(set(names)) == len(names)
-    assert np.isfinite(reading.position).all() and reading.position.shape == (2,)
+    assert len(set(names)) == len(names) and np.isfinite(values).all()
+    assert reading.position.shape == (2,)
 
 
 # ------------------------------------------------------------------ geometry

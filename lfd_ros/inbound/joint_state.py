@@ -4,13 +4,14 @@ A message is taken only when it can mean one thing:
 
 - every name is there once — a joint named twice is refused (nothing tells which of its
   two values is true; taking the first drove a joint into its limit);
-- one position per name, and the joints the node uses are finite;
+- one finite position per name (a NaN in any joint makes the message malformed, even in
+  a joint the node does not use);
 - velocities and efforts are either one per name (used where finite) or ignored
   (``None``): many drivers leave them empty or publish fewer.
 
-A joint the node does not use (a gripper finger) may hold anything. The message is
-duck-typed: anything with ``name``, ``position`` and ``velocity`` (``effort`` optional) —
-an rclpy message, a rosbags message, :class:`lfd_ros.nodes.state_wire.JointStateWire`.
+The message is duck-typed: anything with ``name``, ``position`` and ``velocity``
+(``effort`` optional) — an rclpy message, a rosbags message,
+:class:`lfd_ros.nodes.state_wire.JointStateWire`.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class JointSelector:
     ------
     InputError
         From :meth:`__call__`: a repeated name, a position count that is not the name
-        count, or a NaN/inf position of a wanted joint.
+        count, or a NaN/inf position.
     MissingNameError
         From :meth:`__call__`: a wanted joint is not in the message (an :class:`InputError`
         too would not say more: it names the joints that are).
@@ -106,12 +107,11 @@ class JointSelector:
         if position.shape != (n_names,):
             raise InputError(self.source, "position",
                              f"{position.size} values for {n_names} names")
-        picked = position.take(self._index)
-        if not np.isfinite(picked).all():
-            bad = int(np.flatnonzero(~np.isfinite(picked))[0])
-            raise InputError(self.source, "position", f"{self.wanted[bad]!r} is "
-                             f"{picked[bad]}", index=int(self._index[bad]))
-        return picked
+        if not np.isfinite(position).all():
+            bad = int(np.flatnonzero(~np.isfinite(position))[0])
+            raise InputError(self.source, "position", f"{names[bad]!r} is "
+                             f"{position[bad]}", index=bad)
+        return position.take(self._index)
 
     def __call__(self, msg: Any) -> JointReading:
         """The wanted joints' positions, velocities and efforts of ``msg``."""

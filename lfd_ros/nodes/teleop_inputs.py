@@ -34,6 +34,7 @@ class JointStateInput:
 
     def __init__(self, names: list[str], where: str) -> None:
         self.names = tuple(names)
+        self.where = where
         self._select = JointSelector(self.names, where)
         self.position: FloatArray | None = None
         self.velocity: FloatArray | None = None

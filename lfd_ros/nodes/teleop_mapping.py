@@ -282,12 +282,19 @@ class TeleopMappingNode(Node):
 
     def _on_master(self, msg: Any) -> None:
         self.master.take(msg)
+        self._log_refusal(self.master)
         self._record_state(self._topics["master_state_topic"], msg)
 
     def _on_slave(self, msg: Any) -> None:
         self.slave.take(msg)
+        self._log_refusal(self.slave)
         self._slave_arrival = time.time()
         self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
+
+    def _log_refusal(self, arm: JointStateInput | PoseInput) -> None:
+        """A refused state message is logged whether or not the slave is enabled (at its
+        start, once a second, at its end)."""
+        self._log.update(arm.where, f"refused: {arm.problem}" if arm.problem else None)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         topic = self.resolve_topic_name(self._topics["contact_wrench_topic"])
