@@ -96,6 +96,13 @@ def wrench_vector(wrench: Any) -> FloatArray:
     return _pair(wrench.force, wrench.torque)
 
 
+def _check_pair(vector: FloatArray, source: str, field: str, halves: tuple[str, str]
+                ) -> FloatArray:
+    _finite(vector[:3], source, f"{field}.{halves[0]}", _AXES)
+    _finite(vector[3:], source, f"{field}.{halves[1]}", _AXES)
+    return vector
+
+
 def check_twist(twist: Any, source: str, field: str = "twist") -> FloatArray:
     """``geometry_msgs/Twist`` → (6,) ``vx vy vz wx wy wz`` (m/s, rad/s), all finite.
 
@@ -104,10 +111,7 @@ def check_twist(twist: Any, source: str, field: str = "twist") -> FloatArray:
     InputError
         Naming ``field.linear.<axis>`` or ``field.angular.<axis>``.
     """
-    vector = twist_vector(twist)
-    _finite(vector[:3], source, f"{field}.linear", _AXES)
-    _finite(vector[3:], source, f"{field}.angular", _AXES)
-    return vector
+    return _check_pair(twist_vector(twist), source, field, ("linear", "angular"))
 
 
 def check_wrench(wrench: Any, source: str, field: str = "wrench") -> FloatArray:
@@ -118,7 +122,4 @@ def check_wrench(wrench: Any, source: str, field: str = "wrench") -> FloatArray:
     InputError
         Naming ``field.force.<axis>`` or ``field.torque.<axis>``.
     """
-    vector = wrench_vector(wrench)
-    _finite(vector[:3], source, f"{field}.force", _AXES)
-    _finite(vector[3:], source, f"{field}.torque", _AXES)
-    return vector
+    return _check_pair(wrench_vector(wrench), source, field, ("force", "torque"))
