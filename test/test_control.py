@@ -412,3 +412,61 @@ def test_reproduce_and_dry_run_use_fresh_runners() -> None:
         dry_run(_Failing("nan"), [np.ones(2)], PERIOD)
     with pytest.raises(ModelCheckError, match="ZeroDivisionError"):
         dry_run(_Failing("raise"), [np.ones(2)], PERIOD)
+
+
+def _moving_arm(ticks: int = 200) -> tuple[ControlStep, float]:
+    """The arm's control step after ``ticks`` moving ticks from ARM_START (the command then
+    far from zero), and the time of the last tick."""
+    control = controller("arm")
+    control.begin(StateSample(ARM_START, 0.0), 0.0)
+    for k in range(1, ticks + 1):
+        output = control.tick(StateSample(ARM_START, k * PERIOD), k * PERIOD)
+    assert output.status == "moving"
+    return control, ticks * PERIOD
+
+
+def test_begin_restarts_from_zero_not_from_the_last_command() -> None:
+    control, now = _moving_arm()
+    step = ARM_LIMITS["max_acceleration"][0] * PERIOD
+    assert np.abs(control.safety.last_command).max() > 5 * step  # well under way
+    # A gap (a stop/start, a stalled loop resumed by a start): the run begins again.
+    later = now + 0.5
+    control.begin(StateSample(ARM_START, later), later)
+    first = control.tick(StateSample(ARM_START, later + PERIOD), later + PERIOD)
+    assert first.status == "moving" and first.command.any()
+    assert np.abs(first.command).max() <= step + 1e-12  # one acceleration step from zero
+
+
+def test_begin_starts_from_a_measured_velocity() -> None:
+    control, now = _moving_arm()
+    step = ARM_LIMITS["max_acceleration"][0] * PERIOD
+    measured = np.full(7, 0.05)
+    control.begin(StateSample(ARM_START, now), now, velocity=measured)
+    first = control.tick(StateSample(ARM_START, now + PERIOD), now + PERIOD)
+    assert np.abs(first.command - measured).max() <= step + 1e-12
+    # A velocity that cannot be used (NaN, wrong length) is no measurement: from rest.
+    for unusable in (np.array([np.nan] * 7), np.zeros(3)):
+        control.begin(StateSample(ARM_START, now), now, velocity=unusable)
+        np.testing.assert_array_equal(control.safety.last_command, np.zeros(7))
+
+
+def test_hot_swap_then_begin_ramps_from_zero() -> None:
+    control, now = _moving_arm()
+    step = ARM_LIMITS["max_acceleration"][0] * PERIOD
+    # Another model of the same dimensions, the filter still remembering the last command.
+    control.swap(model("arm"), control.safety)
+    control.begin(StateSample(ARM_START, now), now)
+    first = control.tick(StateSample(ARM_START, now + PERIOD), now + PERIOD)
+    assert first.status == "moving"
+    assert np.abs(first.command).max() <= step + 1e-12
+
+
+def test_the_command_ramps_from_zero_after_a_stalled_loop() -> None:
+    control, now = _moving_arm()
+    step = ARM_LIMITS["max_acceleration"][0] * PERIOD
+    stalled_at = now + 1.0  # no tick for 1 s (> state_timeout): the loop stalled
+    stalled = control.tick(StateSample(ARM_START, stalled_at), stalled_at)
+    assert stalled.status == "stalled" and not stalled.command.any()
+    resumed = control.tick(StateSample(ARM_START, stalled_at + PERIOD), stalled_at + PERIOD)
+    assert resumed.status == "moving"
+    assert np.abs(resumed.command).max() <= step + 1e-12

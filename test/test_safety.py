@@ -87,3 +87,14 @@ def test_acceleration_limit_allows_no_change_without_time() -> None:
     np.testing.assert_array_equal(out, [0.0, 0.0])
     out = safety.filter(np.zeros(2), np.array([1.0, 0.0]), 0.01)
     np.testing.assert_allclose(out, [0.01, 0.0])
+
+
+def test_reset_starts_the_ramp_from_the_given_velocity_or_zero() -> None:
+    safety = SafetyFilter(SafetyLimits(max_acceleration=1.0), 2)
+    safety.filter(np.zeros(2), np.array([0.05, 0.05]), 0.1)
+    safety.reset([0.5, -0.5])  # measured: the robot moves at this
+    np.testing.assert_allclose(safety.filter(np.zeros(2), np.array([2.0, -2.0]), 0.1),
+                               [0.6, -0.6])
+    safety.reset()  # from rest
+    np.testing.assert_allclose(safety.filter(np.zeros(2), np.array([2.0, -2.0]), 0.1),
+                               [0.1, -0.1])

@@ -12,7 +12,9 @@ Per tick, in this order (D = command dimension, units of the state per second):
    its own (which would let a diagonal motion reach ``√3 · v_max``);
 4. acceleration limits: ``Δv = v − v_prev`` is scaled the same way so that
    ``|Δv_i| ≤ a_max,i · dt`` (``‖Δv_g‖ ≤ a_max,g · dt`` in a norm group); this also
-   smooths a goal change, a model hot swap and a resume after a watchdog stop;
+   smooths a goal change, and ramps a start, a model hot swap and a resume after a
+   watchdog stop up from zero (the filter's memory is zero after :meth:`SafetyFilter.stop`
+   and :meth:`SafetyFilter.reset`, which ``lfd_ros.control.step.ControlStep.begin`` calls);
 5. workspace bounds: components that would carry ``x + v·dt`` further outside
    ``[lower, upper]`` are zeroed.
 
@@ -74,8 +76,10 @@ class SafetyLimits:
 class SafetyFilter:
     """Applies :class:`SafetyLimits` to a stream of velocity commands of dimension D.
 
-    Keeps the last command sent, so acceleration limits hold across goal changes and
-    model swaps.
+    Keeps the last command sent, so acceleration limits hold across goal changes; a stop,
+    and :meth:`reset` at the start of a run (a restart, a model swap), set it to zero or to
+    the measured velocity, so the ramp after a gap starts from what the robot does, not
+    from a command that stood meanwhile.
     """
 
     def __init__(self, limits: SafetyLimits, n_dims: int) -> None:
@@ -118,7 +122,8 @@ class SafetyFilter:
         return self._upper
 
     def reset(self, velocity: ArrayLike | None = None) -> None:
-        """Forget the command history (the robot is known to move at ``velocity``)."""
+        """Forget the last command: the ramp starts from zero, or from ``velocity`` (D,),
+        units/s, when the robot is measured to move at it."""
         self.last_command = (
             np.zeros(self.n_dims) if velocity is None else np.asarray(velocity, dtype=np.float64)
         )

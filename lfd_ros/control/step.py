@@ -35,6 +35,12 @@ Each tick, at monotonic time ``now`` (s), with ``T`` the nominal period:
    gets no larger acceleration allowance than an on-time one). A model that raises or
    returns NaN/inf gives zero, with the reason.
 
+After any gap the command ramps up again from zero, never from the last command sent: a
+stale state, a stalled loop, a failed step and a stop command zero (the safety filter's
+memory becomes zero), and :meth:`ControlStep.begin` (a start, a restart, a model swap)
+starts from zero or from the measured velocity when the state carries one. The first
+command after a gap is therefore within one acceleration step of what the robot does.
+
 The result is always a finite command; zero never depends on the state.
 """
 
@@ -238,7 +244,9 @@ class ControlStep:
 
     def swap(self, model: MotionModel, safety: SafetyFilter) -> None:
         """A model (same dimensions) and its safety filter take over: the command history
-        and the last command (in ``safety``, reset by the caller) carry on.
+        (the prediction's record of what was sent) carries on; the caller starts the new
+        run with :meth:`begin`, from zero (or the measured velocity), not from the last
+        command.
 
         The same model (new limits or settings only) keeps its run — phase, reference and
         a goal from :meth:`set_goal` — unchanged. Another model gets a fresh, not yet
@@ -255,10 +263,20 @@ class ControlStep:
             self.law = tracking_law(model, self._quaternion)
         self.model, self.safety = model, safety
 
-    def begin(self, sample: StateSample, now: float) -> None:
-        """Start the run from the (predicted) state at ``now``, continuing from the last
-        command sent (towards the :attr:`goal`)."""
+    def begin(self, sample: StateSample, now: float, velocity: FloatArray | None = None
+              ) -> None:
+        """Start the run from the (predicted) state at ``now`` (towards the :attr:`goal`),
+        from zero velocity — or from ``velocity`` (D,), units/s, when the state carries a
+        measured one — never from the last command sent: a start follows a gap (a stop, a
+        model swap, a stalled loop), and the command that stood before it says nothing
+        about how the robot moves now. The acceleration limit ramps up from there, so the
+        first command is within one acceleration step of it."""
         state = self.predict(sample, now)
+        measured = None if velocity is None else np.asarray(velocity, dtype=np.float64)
+        if measured is not None and not (measured.shape == (self.model.n_dims,)
+                                         and np.isfinite(measured).all()):
+            measured = None  # no usable measurement: from rest
+        self.safety.reset(measured)
         self.runner.start(state, self.safety.last_command)
         self.last_state = state
         self.last_tick = now - self.settings.period  # the first tick is one period on

@@ -4,7 +4,8 @@ A model is refused (the previous one kept) when its dimension names are not in t
 the outputs cannot carry them, its goal is outside the workspace bounds, or its dry run
 (start and a few ticks on a copy, :func:`lfd_ros.control.model_check.dry_run`) fails.
 A model with the dimensions of the running one takes over its control step (hot swap:
-command history and last command carry on, within the acceleration limit).
+the command history carries on; the new run starts from zero velocity, so its first
+command is within one acceleration step of zero, not of the last command sent).
 """
 
 from __future__ import annotations
@@ -74,11 +75,12 @@ def vet_model(model: MotionModel, state: StateInput, outputs: CommandOutputs,
 def control_for(previous: ControlStep | None, model: MotionModel, safety: SafetyFilter,
                 settings: ControlSettings) -> ControlStep:
     """The control step for an accepted ``model``: ``previous`` taking it over when the
-    dimensions match (continuing from its last command), else a new one (the caller has
+    dimensions match (its command history kept; ``safety``'s last command is zero, so the
+    new run ramps up from zero, :meth:`ControlStep.begin`), else a new one (the caller has
     commanded the old dimensions zero)."""
     names = tuple(model.names_)
     if previous is not None and tuple(previous.model.names_) == names:
-        safety.reset(previous.safety.last_command)
+        safety.reset()
         previous.swap(model, safety)
         control = previous
     else:
