@@ -28,6 +28,12 @@ published, which includes waiting for the next tick). Then the per-tick compute 
 ``lfd fit`` end to end (process start to model file) on a bag of 10 demonstrations × 7
 joints × 500 Hz, median of 3.
 
+``intake`` (``--parts intake``, not by default; ``--repeats`` runs): the generator at 200 Hz
+on its deadline loop driving the simulator with a slow DMP while another process publishes
+a DMP with 10⁶ weights per joint (~139 MB of JSON) on its model topic; the tick-to-tick
+gaps from that publisher's start until the large model is installed (p50, p99, max, how
+many exceed two periods) and how long it took.
+
 ``compare`` (alone with ``--quick``: 3 repeats × 3 s): the tick inside the running node
 (500 Hz on its deadline loop, the simulator's state at 1 kHz) against the same control step
 (``ControlStep.tick``) called directly on the same loop, alternating: the node's compute
@@ -257,6 +263,80 @@ def report_compare(rate: float, runs: list[dict[str, np.ndarray]]) -> None:
                   f"({', '.join(f'{r:.2f}' for r in ratios)})")
 
 
+def large_dmp_json(n_weights: int, slow_down: float = 1.0) -> str:
+    """The 7-joint arm DMP with ``n_weights`` RBFs per joint (the 50 fitted weights
+    interpolated; 10⁶ gives ~139 MB of JSON), its duration ``slow_down`` × the
+    demonstrated one."""
+    import json
+
+    from lfd_ros.models.serialization import model_to_dict
+
+    data = model_to_dict(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),), joints=tuple(ARM),
+                                       model="dmp", n_weights=50)).model)
+    weights = np.asarray(data["weights"])
+    fitted, wanted = np.linspace(0, 1, len(weights)), np.linspace(0, 1, n_weights)
+    data["weights"] = np.stack([np.interp(wanted, fitted, column) for column in weights.T],
+                               axis=1).tolist()
+    data["hyperparameters"]["n_weights"] = n_weights
+    data["tau"] = data["tau"] * slow_down
+    return json.dumps(data, separators=(",", ":"))
+
+
+def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.0
+               ) -> dict[str, float]:
+    """The generator at ``rate`` on its deadline loop (as the executable), a slow DMP
+    driving the ``sim_robot`` process (state at 1 kHz), while another process publishes
+    ``large_file`` on the model topic: the tick-to-tick gaps (s) from that publisher's
+    start until the large model is installed, and how long that took."""
+    sim = _start_simulator(domain)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    try:
+        with RosHarness(domain_id=domain) as ros:
+            generator = _generator(ros, rate, large_dmp_json(30, slow_down=40.0))
+            loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
+            assert loop.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
+            loop.spin_until(lambda: False, 1.0)
+            statistics = generator._statistics
+            statistics.starts = deque(maxlen=int(rate * timeout * 2))
+            first = generator.model
+            started = time.monotonic()
+            publisher = Path(__file__).resolve().parents[1] / "test/publish_model.py"
+            sender = subprocess.Popen([sys.executable, str(publisher),
+                                       str(domain), "/learner/model", str(large_file)], env=env)
+            try:
+                installed = loop.spin_until(lambda: generator.model is not first, timeout)
+                took = time.monotonic() - started
+                loop.spin_until(lambda: False, 1.0)
+            finally:
+                sender.terminate()
+                sender.wait(timeout=30)
+            starts = np.array([t for t in statistics.starts if t >= started])
+            gaps = np.diff(starts[starts <= started + took])
+            return {"installed": float(installed), "took": took, "ticks": float(len(gaps)),
+                    "gap_p50": float(np.percentile(gaps, 50)),
+                    "gap_p99": float(np.percentile(gaps, 99)), "gap_max": float(gaps.max()),
+                    "over_two": float((gaps > 2.0 / rate).sum()),
+                    "holds": float(bool(generator.watchdog_active))}
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=30)
+
+
+def report_intake(rate: float, runs: list[dict[str, float]]) -> None:
+    """Print :func:`run_intake`'s runs and their medians."""
+    print(f"\nintake: a DMP with 10^6 weights per joint arriving on ~/model mid-motion, "
+          f"generator {rate:.0f} Hz (deadline loop), sim_robot at 1 kHz; tick-to-tick gaps "
+          f"from the publisher's start until the model is installed")
+    for key, label, scale in (("took", "until installed, s", 1.0),
+                              ("ticks", "ticks meanwhile", 1.0),
+                              ("gap_p50", "gap p50, ms", 1e3), ("gap_p99", "gap p99, ms", 1e3),
+                              ("gap_max", "gap max, ms", 1e3),
+                              ("over_two", f"gaps > 2 periods ({2e3 / rate:.0f} ms)", 1.0)):
+        values = [run[key] * scale for run in runs]
+        print(f"  {label:<28} median {median(values):9.2f}  "
+              f"({', '.join(f'{v:.2f}' for v in values)})")
+
+
 CHUNK_SKIP = 2  # periods dropped at the start of each interleaved chunk
 VARIANTS = (("deadline", "generator (deadline loop)"), ("timer", "generator (rclpy timer)"))
 
@@ -367,7 +447,8 @@ def main() -> None:
     parser.add_argument("--chunk-seconds", type=float, default=0.5)
     parser.add_argument("--parts", default="timing,tick,compare,fit",
                         help="comma-separated: timing (the loops), tick (direct calls), "
-                        "compare (the tick in the node against the direct call), fit")
+                        "compare (the tick in the node against the direct call), fit, "
+                        "intake (a 10^6-weight model arriving mid-motion; not by default)")
     parser.add_argument("--quick", action="store_true",
                         help="only the comparison of the tick in the node with the direct "
                         "call: 3 repeats of 3 s at 500 Hz")
@@ -468,6 +549,13 @@ def main() -> None:
         with unique_domain_id() as domain:
             report_compare(500.0, compare_tick(500.0, args.seconds, args.repeats, dmp_json,
                                                domain))
+    if "intake" in sections:
+        with tempfile.TemporaryDirectory() as folder, unique_domain_id() as domain:
+            large = Path(folder) / "dmp_1e6.json"
+            large.write_text(large_dmp_json(10**6))
+            print(f"\nmeasuring {ROOT}; model file {large.stat().st_size / 1e6:.0f} MB")
+            report_intake(200.0, [run_intake(200.0, domain, large)
+                                  for _ in range(args.repeats)])
     if "fit" in sections:
         times = bench_fit()
         print(f"\nlfd fit, 10 demonstrations x 7 joints x 500 Hz, end to end: median "

@@ -322,22 +322,31 @@ def test_stop_and_shutdown_publish_zero(ros: RosHarness) -> None:
     assert ros.spin_until(lambda: not commands.values()[-1].any(), 10)
 
 
-def test_hot_swap_keeps_the_command_within_the_acceleration_limit(ros: RosHarness) -> None:
+def test_hot_swap_restarts_the_command_from_zero_within_the_acceleration_limit(
+        ros: RosHarness) -> None:
     commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
     rate, max_acceleration = 100.0, 4.0
+    limit = max_acceleration * 3.0 / rate + 1e-9  # the generator's dt: at most 3 periods
     # A generous state timeout: a watchdog stop (immediate zero) is not what this tests.
     sim, generator = arm_setup(ros, P("max_acceleration", value=[max_acceleration]),
                                P("state_timeout", value=5.0))
     publisher = model_publisher(ros)
     publisher.publish(String(data=arm_model_json()))
-    assert ros.spin_until(lambda: len(commands.messages) > 60, 60)
+    # Swap while moving well above one acceleration step.
+    assert ros.spin_until(lambda: len(commands.messages) > 5
+                          and np.abs(commands.values()[-1]).max() > 3 * limit, 60)
     first = generator.model
     publisher.publish(String(data=arm_model_json(20)))
     assert ros.spin_until(lambda: generator.model is not first, 30)
     assert ros.spin_until(lambda: generator.mode == "done", 60)
-    steps = np.abs(np.diff(commands.values(), axis=0))
-    # The generator's dt is the measured tick time, at most 3 periods.
-    assert steps[:-1].max() <= max_acceleration * 3.0 / rate + 1e-9
+    values = commands.values()
+    steps = np.abs(np.diff(values, axis=0)).max(axis=1)[:-1]  # the last: the stop at the goal
+    jumps = np.flatnonzero(steps > limit)
+    # One change beyond the ramp: the swap, down to within one acceleration step of zero
+    # (not on from the last command); everything else ramps within the limit.
+    assert len(jumps) == 1, jumps
+    assert np.abs(values[jumps[0]]).max() > limit  # moving: the last command of the old run
+    assert np.abs(values[jumps[0] + 1]).max() <= limit
     assert np.abs(sim.state - ARM_GOAL).max() < 5e-3
 
 

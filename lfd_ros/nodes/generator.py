@@ -54,6 +54,7 @@ import collections
 import functools
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,7 +63,7 @@ from nav_msgs.msg import Path
 from numpy.typing import NDArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import Bool, Float64MultiArray, String
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from lfd_ros.control.model_check import ModelCheckError
@@ -71,13 +72,21 @@ from lfd_ros.control.tick_statistics import TickStatistics
 from lfd_ros.errors import LfdError
 from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
 from lfd_ros.models.base import MotionModel
-from lfd_ros.models.serialization import load_model, model_from_json
+from lfd_ros.models.serialization import load_model
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
 from lfd_ros.nodes.delivery import ZERO_DELIVERY_TIMEOUT, wait_for_delivery
 from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
 from lfd_ros.nodes.generator_parameters import SPECS, control_settings, validate
+from lfd_ros.nodes.latest_worker import LatestWorker
 from lfd_ros.nodes.markers import MarkerPublisher
-from lfd_ros.nodes.model_acceptance import control_for, reconfigure, vet_goal, vet_model
+from lfd_ros.nodes.model_acceptance import (
+    StateSnapshot,
+    control_for,
+    reconfigure,
+    vet_goal,
+    vet_model,
+)
+from lfd_ros.nodes.model_intake import ModelIntake
 from lfd_ros.nodes.parameters import check_values, current_values, declare
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.nodes.state_input import Extractor, StateInput
@@ -86,6 +95,35 @@ from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 FloatArray = NDArray[np.float64]
 #: The parameter fixing the loop's period, checked when the parameters are declared.
 RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
+
+
+@dataclass(frozen=True)
+class PreparedModel:
+    """A vetted model and what runs it, made off the control thread and installed between
+    two ticks (:meth:`GeneratorNode._install`).
+
+    Attributes
+    ----------
+    model : MotionModel
+    extract : callable
+        State message → state vector (D,) in the model's dimensions.
+    control : ControlStep
+        A new control step for the model (the installing tick carries the running one's
+        command history over when the dimensions match).
+    origin : str
+        Where the model came from, for the log line.
+    values : dict
+        The parameter values it was prepared with (newer ones are applied on install).
+    around : StateSample or None
+        The state snapshot it was vetted with (the markers' arrows are drawn around it).
+    """
+
+    model: MotionModel
+    extract: Extractor
+    control: ControlStep
+    origin: str
+    values: dict[str, Any]
+    around: StateSample | None
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -146,6 +184,9 @@ class GeneratorNode(Node):
         self._outputs: CommandOutputs | None = None
         self._trajectory: TrajectoryStream | None = None
         self._markers: MarkerPublisher | None = None
+        self._intake: ModelIntake[PreparedModel] | None = None
+        self._views: LatestWorker | None = None
+        self._drawn_model: MotionModel | None = None  # the model the markers show
         self._timer: Any = None
         self._timer_ticks = True  # False once detach_control_timer handed the tick out
 
@@ -167,7 +208,8 @@ class GeneratorNode(Node):
             lambda: self.mode == "running" and not self.watchdog_active,
             lambda: self._state_timeout)
         self._markers = MarkerPublisher(self, values)
-        self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
+        self._views = LatestWorker(f"{self.get_name()}_views", self.get_logger(), "views")
+        self._intake = ModelIntake(self, values["model_topic"], self._prepare_from_topic)
         self.create_subscription(Float64MultiArray, "~/goal", self._on_goal, 10)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
@@ -197,10 +239,17 @@ class GeneratorNode(Node):
         if state is not None:
             state.close()
             self._state = None
-        markers = getattr(self, "_markers", None)
-        if markers is not None:
-            markers.close()
+        self._close_workers()
         super().destroy_node()
+
+    def _close_workers(self) -> None:
+        """Stop the model intake (its receiver process), the view worker and the markers'
+        reader."""
+        for name in ("_intake", "_views", "_markers"):
+            worker = getattr(self, name, None)
+            if worker is not None:
+                worker.close()
+        self._intake = self._views = None
 
     @property
     def trajectory_state(self) -> str:
@@ -222,41 +271,66 @@ class GeneratorNode(Node):
         self._trajectory.tick()
 
     def _accept_model(self, model: MotionModel, origin: str) -> bool:
+        """Vet ``model`` and install it now, on the calling thread (``model_file`` at
+        build time, tests, benchmarks); a model from the topic goes through the intake
+        instead (:mod:`lfd_ros.nodes.model_intake`). False when refused (logged)."""
+        self._state.poll()
+        prepared = self._prepare(model, origin, self._state.message)
+        if prepared is None:
+            return False
+        self._install(prepared)
+        return True
+
+    def _prepare_from_topic(self, model: MotionModel, origin: str) -> PreparedModel | None:
+        """(Intake worker.) Vet a model from the topic against a snapshot of the newest
+        state, which the control thread hands over at its next tick."""
+        assert self._intake is not None
+        message = self._intake.snapshot(timeout=max(1.0, 20 * self.period))
+        return self._prepare(model, origin, message)
+
+    def _prepare(self, model: MotionModel, origin: str, message: Any) -> PreparedModel | None:
+        """Vet ``model`` against the state ``message`` (names, outputs, bounds, dry run) and
+        build its control step; None when refused (logged, ``_last_refusal``). Takes no
+        state and changes nothing the control thread uses."""
+        values = self._values
+        snapshot = StateSnapshot(self._state, message)
         try:
-            extract, safety = vet_model(model, self._state, self._outputs, self._values,
-                                        self.period)
-            self._trajectory.check(model)
+            extract, safety = vet_model(model, snapshot, self._outputs, values, self.period)
+            self._trajectory.check(model, snapshot.names())
         except (LfdError, ValueError) as err:
             self._last_refusal = str(err)
             self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
                                     f"{'previous one' if self.model else 'no model'}")
-            return False
+            return None
+        control = control_for(None, model, safety, control_settings(values, self.period))
+        position = snapshot.read(extract)
+        around = None if position is None else StateSample(position, time.monotonic())
+        return PreparedModel(model, extract, control, origin, values, around)
+
+    def _install(self, prepared: PreparedModel) -> None:
+        """(Control thread, between ticks.) ``prepared`` takes over: a reference swap, the
+        command history carried over for the same dimensions (zero first for others), the
+        run started from the current state at zero velocity (:meth:`ControlStep.begin`);
+        the markers and path go to the view worker."""
+        model, control = prepared.model, prepared.control
+        previous = self._control
         if self.model is not None and list(self.model.names_) != list(model.names_):
             self._publish_zero()  # other dimensions: stop the old ones first
-        control = control_for(self._control, model, safety,
-                              control_settings(self._values, self.period))
+        elif previous is not None:
+            control.history = previous.history  # the commands the robot still carries out
+        if prepared.values is not self._values:  # parameters changed meanwhile
+            reconfigure(control, self._values, self.period)
         self._outputs.bind(tuple(model.names_))
         self._trajectory.bind()
-        self.model, self._extract, self._control = model, extract, control
-        self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from {origin}")
-        self._markers.publish_static(model, control, self._sample)
-        if self.mode == "running":
-            sample = self._sample()
-            if sample is not None:
-                control.begin(sample, time.monotonic())
-                self._publish_preview(sample.position)
+        self.model, self._extract, self._control = model, prepared.extract, control
+        self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from "
+                               f"{prepared.origin}")
+        sample = self._sample() if self.mode == "running" else None
+        if sample is not None:
+            control.begin(sample, time.monotonic())
         elif self.mode == "done":
             self.mode = "idle"
-        return True
-
-    @_guarded
-    def _on_model(self, msg: String) -> None:
-        try:
-            model = model_from_json(msg.data, f"topic {self._values['model_topic']}")
-        except (LfdError, ValueError) as err:
-            self.get_logger().error(f"rejected a model: {err}")
-            return
-        self._accept_model(model, f"topic {self._values['model_topic']}")
+        self._submit_views(prepared.around, None if sample is None else sample.position)
 
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
@@ -354,14 +428,28 @@ class GeneratorNode(Node):
 
     def _tick(self) -> None:
         """One guarded control tick: whatever fails, zero is published and the cause
-        logged; the node keeps running."""
+        logged; the node keeps running. First a model the intake has made ready is
+        installed, and the intake given the state snapshot it asked for."""
         try:
+            self._serve_intake()
             self._control_tick()
         except Exception as err:  # the loop must survive anything
             self.failed_ticks += 1
             self.get_logger().error(f"control tick failed ({type(err).__name__}: {err}): "
                                     f"commanding zero", throttle_duration_sec=1.0)
             self._publish_zero()
+
+    def _serve_intake(self) -> None:
+        """Install a prepared model; hand the intake the newest state if it waits for it."""
+        intake = self._intake
+        if intake is None:
+            return
+        prepared = intake.take()
+        if prepared is not None:
+            self._install(prepared)
+        if intake.wants_state and self._state is not None:
+            self._state.poll()
+            intake.offer_state(self._state.message)
 
     def _control_tick(self) -> None:
         started = time.perf_counter()
@@ -427,14 +515,37 @@ class GeneratorNode(Node):
         self._trajectory.hold_once()  # once per hold: the controller then stays there
 
     def _publish_preview(self, state: FloatArray) -> None:
-        """``~/path`` and the markers' planned path from ``state``."""
-        if self.model is not None and draws_markers(self.model.names_):
-            goal = self._control and self._control.goal
-            positions = planned_path(self.model, state, self.period, goal)
-            self._path_publisher.publish(path_preview(
-                self.model, state, self.period, self._values["pose_frame"],
-                self.get_clock().now().to_msg(), goal=goal, positions=positions))
-            self._markers.update_path(positions, self.model.names_, goal)
+        """``~/path`` and the markers' planned path from ``state``, on the view worker."""
+        self._submit_views(None, state)
+
+    def _submit_views(self, around: StateSample | None, path_from: FloatArray | None) -> None:
+        """Hand the markers (of a model not drawn yet, around ``around``) and the planned
+        path from ``path_from`` (None: none) to the view worker, newest wins: a rollout of
+        a large model must not hold the control thread."""
+        model, control = self.model, self._control
+        if model is None or control is None or self._views is None:
+            return
+        goal = None if path_from is None else np.array(control.goal)
+        state = None if path_from is None else np.array(path_from)
+        stamp = self.get_clock().now().to_msg()
+        self._views.submit(functools.partial(self._draw_views, model, control, around,
+                                             state, goal, stamp))
+
+    def _draw_views(self, model: MotionModel, control: ControlStep,
+                    around: StateSample | None, state: FloatArray | None,
+                    goal: FloatArray | None, stamp: Any) -> None:
+        """(View worker.) The markers of ``model`` once, then ~/path and the planned path
+        from ``state`` towards ``goal``."""
+        if model is not self._drawn_model:
+            self._markers.publish_static(model, control, lambda: around)
+            self._drawn_model = model
+        if state is None or not draws_markers(model.names_):
+            return
+        positions = planned_path(model, state, self.period, goal)
+        self._path_publisher.publish(path_preview(
+            model, state, self.period, self._values["pose_frame"], stamp, goal=goal,
+            positions=positions))
+        self._markers.update_path(positions, model.names_, goal)
 
     def statistics(self) -> dict[str, float]:
         """Rate, tick times, delay and speed over the last 5 s (``TickStatistics.summary``)."""

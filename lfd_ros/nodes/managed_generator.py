@@ -185,8 +185,7 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
         if self._state is not None:
             self._state.close()
             self._state = None
-        if self._markers is not None:
-            self._markers.close()
+        self._close_workers()  # the model intake's receiver process among them
         for failure in self._created.destroy():
             self.get_logger().error(f"cleanup: could not destroy {failure}")
         self._timer = self._trajectory = self._markers = self._outputs = None

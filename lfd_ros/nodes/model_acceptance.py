@@ -28,18 +28,49 @@ from lfd_ros.nodes.state_input import Extractor, StateInput
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["control_for", "reconfigure", "vet_goal", "vet_model"]
+__all__ = ["StateSnapshot", "control_for", "reconfigure", "vet_goal", "vet_model"]
 
 
-def vet_model(model: MotionModel, state: StateInput, outputs: CommandOutputs,
+class StateSnapshot:
+    """What :func:`vet_model` asks of the state, answered from one state ``message`` the
+    control thread took (None: none yet), never taking a new one: the state reader takes
+    from a subscription and belongs to the control thread, the model is vetted on the
+    intake's worker (:mod:`lfd_ros.nodes.model_intake`)."""
+
+    def __init__(self, state: StateInput, message: Any) -> None:
+        self._state, self._message = state, message
+
+    def names(self) -> tuple[str, ...] | None:
+        """Dimension names the state offers (None: no joint state yet)."""
+        if self._state.source != "joint_state":
+            return conv.POSE_NAMES
+        return None if self._message is None else tuple(self._message.name)
+
+    def extractor(self, names: tuple[str, ...]) -> Extractor:
+        """:meth:`StateInput.extractor` (builds a new one, takes nothing)."""
+        return self._state.extractor(names)
+
+    def read(self, extract: Extractor) -> FloatArray | None:
+        """The snapshot through ``extract``; None when there is none or it does not hold
+        the model's dimensions."""
+        if self._message is None and self._state.source != "tf":
+            return None
+        try:
+            return extract(self._message)
+        except LfdError:
+            return None
+
+
+def vet_model(model: MotionModel, state: StateInput | StateSnapshot, outputs: CommandOutputs,
               values: dict[str, Any], period: float) -> tuple[Extractor, SafetyFilter]:
     """Check ``model`` against the state, the outputs, the workspace and a dry run.
 
     Parameters
     ----------
     model : MotionModel
-    state : StateInput
-        Offers the state's dimension names and builds the state extractor.
+    state : StateInput or StateSnapshot
+        Offers the state's dimension names and builds the state extractor (a snapshot
+        off the control thread).
     outputs : CommandOutputs
     values : dict
         The generator's parameter values (the limits).

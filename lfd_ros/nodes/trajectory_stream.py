@@ -67,11 +67,12 @@ class TrajectoryStream:
         if output is not None:
             node.create_timer(1.0 / float(values["trajectory_rate_hz"]), self.tick)
 
-    def check(self, model: MotionModel) -> None:
-        """Refuse (LfdError) a model the output cannot send (joints the model lacks: in the
-        state?); nothing without the output."""
+    def check(self, model: MotionModel, state_names: tuple[str, ...] | None) -> None:
+        """Refuse (LfdError) a model the output cannot send (joints the model lacks: in
+        ``state_names``, the state's joints when known?); nothing without the output.
+        Takes no state: it runs on the model intake's worker."""
         if self._output is not None:
-            self._output.check(tuple(model.names_), self._state.names())
+            self._output.check(tuple(model.names_), state_names)
 
     def bind(self) -> None:
         """Read the positions of the joints the newly bound model lacks from the state."""

@@ -1,0 +1,215 @@
+"""Models from a topic, made ready off the control thread: the control thread only swaps a
+reference between two ticks.
+
+Three stages, none on the thread that ticks:
+
+1. **receive and parse** — in a child process (:mod:`lfd_ros.nodes.model_receiver`), which
+   owns the subscription to the model topic: a large message never enters this process's
+   Python (taking a 139 MB message held the GIL 0.36 s, parsing it seconds);
+2. **rebuild and prepare** — on the intake's worker thread: the model is rebuilt from the
+   child's checked dict (its arrays arrive in their own buffers, read with the GIL
+   released), then the node's ``prepare`` vets it (names, outputs, bounds, dry run) from
+   a *snapshot* of the newest state and builds what will run it (the control step);
+3. **hand over** — the control thread calls :meth:`ModelIntake.take` at the start of a
+   tick and installs what it returns (a reference swap, a few µs).
+
+The state reader takes from a subscription and belongs to the control thread: the worker
+asks for a snapshot (:meth:`ModelIntake.snapshot`), the control thread gives it between
+ticks (:meth:`ModelIntake.offer_state` while :attr:`~ModelIntake.wants_state`), the
+worker never reads the state itself.
+
+Newest wins: the child parses the newest message after each parse, and a model prepared
+here while a newer one has come from the child is dropped (logged) before it is handed
+over; at most one prepared model waits for the control thread. The GIL: the worker's
+Python still competes with the control thread for it, so the process's switch interval is
+lowered to :data:`SWITCH_INTERVAL` (the control thread waits at most that long for a
+worker to let go).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import select
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Generic, TypeVar
+
+from rclpy.node import Node
+
+from lfd_ros.models.base import MotionModel
+from lfd_ros.models.serialization import model_from_dict
+from lfd_ros.nodes.model_receiver import read_frame
+
+__all__ = ["SWITCH_INTERVAL", "ModelIntake"]
+
+Prepared = TypeVar("Prepared")
+
+#: s the interpreter lets a thread hold the GIL while another waits (Python's default is
+#: 5 ms, a whole period at 200 Hz).
+SWITCH_INTERVAL = 5e-4
+_PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
+
+
+class ModelIntake(Generic[Prepared]):
+    """The models of ``topic`` for ``node``, received in a child process and prepared on a
+    worker thread; see the module docstring.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Its context's domain, its name and namespace (the topic is resolved against them).
+    topic : str
+        The model topic (``std_msgs/String``, latched).
+    prepare : callable
+        ``prepare(model, origin) -> Prepared | None`` on the worker thread: the vetted
+        model and what runs it, or None when refused (``prepare`` logs why).
+
+    Attributes
+    ----------
+    origin : str
+        ``topic <name>``, how the log lines name the source.
+    received : int
+        Frames the child has sent (models and refusals).
+    superseded : int
+        Prepared models dropped for a newer one.
+    """
+
+    def __init__(self, node: Node, topic: str,
+                 prepare: Callable[[MotionModel, str], Prepared | None]) -> None:
+        self._logger = node.get_logger()
+        self._prepare = prepare
+        resolved = node.resolve_topic_name(topic)
+        self.origin = f"topic {topic}"
+        self.received = self.superseded = 0
+        self._ready: Prepared | None = None
+        self._lock = threading.Lock()
+        self.wants_state = False
+        self._snapshot: Any = None
+        self._snapshot_given = threading.Event()
+        self._closing = False
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+        env = {**os.environ,
+               "PYTHONPATH": os.pathsep.join(filter(None, (_PACKAGE_ROOT,
+                                                           os.environ.get("PYTHONPATH"))))}
+        self._child = subprocess.Popen(
+            [sys.executable, "-m", "lfd_ros.nodes.model_receiver",
+             str(node.context.get_domain_id()), resolved,
+             f"{node.get_name()}_model_receiver", node.get_namespace()],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        assert self._child.stdout is not None
+        self._frames = io.FileIO(self._child.stdout.fileno(), "rb", closefd=False)
+        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}_intake",
+                                        daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------ control thread
+
+    def take(self) -> Prepared | None:
+        """(Control thread, start of a tick.) The prepared model to install, once; None
+        when there is none."""
+        if self._ready is None:
+            return None
+        with self._lock:
+            ready, self._ready = self._ready, None
+        return ready
+
+    def offer_state(self, message: Any) -> None:
+        """(Control thread, between ticks, while :attr:`wants_state`.) The newest state
+        message, for the worker's dry run."""
+        self._snapshot = message
+        self.wants_state = False
+        self._snapshot_given.set()
+
+    # ------------------------------------------------------------ worker thread
+
+    def snapshot(self, timeout: float) -> Any:
+        """(Worker.) The newest state message as the control thread gives it (its last
+        one when no tick comes within ``timeout`` s)."""
+        self._snapshot_given.clear()
+        self.wants_state = True
+        self._snapshot_given.wait(timeout)
+        self.wants_state = False
+        return self._snapshot
+
+    def _newer_waiting(self) -> bool:
+        """A frame from the child is waiting to be read."""
+        return bool(select.select([self._frames], [], [], 0.0)[0])
+
+    def _run(self) -> None:
+        while True:
+            try:
+                frame = read_frame(self._frames)
+            except Exception as err:  # a broken frame: the child is of no use any more
+                frame = None
+                self._logger.error(f"model intake: unreadable frame from the receiver "
+                                   f"({type(err).__name__}: {err})")
+            if frame is None:
+                if not self._closing:
+                    self._logger.error(f"model intake: the receiver of {self.origin} "
+                                       f"exited ({self._child.poll()}); no more models "
+                                       f"from it")
+                return
+            kind, payload = frame
+            if kind == "ready":
+                continue
+            self.received += 1
+            if kind == "refused":
+                self._logger.error(f"rejected a model: {payload}")
+                continue
+            try:
+                self._handle(payload)
+            except Exception as err:  # the worker must go on
+                self._logger.error(f"rejected a model from {self.origin}: "
+                                   f"{type(err).__name__}: {err}")
+
+    def _handle(self, data: dict[str, Any]) -> None:
+        if self._newer_waiting():
+            self._drop("before it was prepared")
+            return
+        try:
+            model = model_from_dict(data, self.origin)
+        except ValueError as err:
+            self._logger.error(f"rejected a model: {err}")
+            return
+        prepared = self._prepare(model, self.origin)
+        if prepared is None:
+            return
+        if self._newer_waiting():
+            self._drop("after it was prepared")
+            return
+        with self._lock:
+            if self._ready is not None:
+                self.superseded += 1  # never installed: the newer one replaces it
+            self._ready = prepared
+
+    def _drop(self, when: str) -> None:
+        self.superseded += 1
+        self._logger.info(f"a model from {self.origin} was superseded by a newer one "
+                          f"{when}")
+
+    def close(self) -> None:
+        """Stop the child (its stdin closes, then SIGTERM, then SIGKILL) and the worker."""
+        self._closing = True
+        self._snapshot_given.set()
+        child = self._child
+        try:
+            if child.stdin is not None:
+                child.stdin.close()
+        except OSError:
+            pass
+        try:
+            child.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            child.terminate()
+            try:
+                child.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        self._thread.join(timeout=2.0)  # the child's end of file ends it
+        if child.stdout is not None and not self._thread.is_alive():
+            child.stdout.close()

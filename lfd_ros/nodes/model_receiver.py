@@ -1,0 +1,203 @@
+"""The model topic in a process of its own: a model message is received, parsed and checked
+there, and only the result crosses to the node's process.
+
+Why a process: a 139 MB model message (a DMP with 10⁶ weights per joint) holds the GIL in
+the node's process for 0.36 s while rclpy takes it (0.52 s taken as raw bytes) and for
+seconds in ``json.loads``, measured on the 2-core machine; no thread keeps a 200 Hz tick
+going through that (docs/generator.md). Here the subscription, the take and the parse run
+in a child (``python -m lfd_ros.nodes.model_receiver DOMAIN TOPIC NAME NAMESPACE``), which
+writes one frame per model to its stdout: a pickle (protocol 5) of ``("model", data)`` —
+the model's dict, checked as :func:`~lfd_ros.models.serialization.model_from_json` checks it, its
+large numeric lists as float64 arrays sent out of band, so the node reads them into their
+buffers with the GIL released and never builds millions of Python floats — or
+``("refused", reason)``. The node rebuilds the model from ``data``
+(:func:`~lfd_ros.models.serialization.model_from_dict`) on a worker thread
+(:mod:`lfd_ros.nodes.model_intake`).
+
+The child takes the newest message (depth 1, latched) after each parse, so a model that
+arrives while another is parsed supersedes whatever came between. It exits when its stdin
+closes (the node stopped or died) or on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pickle
+import struct
+import sys
+import threading
+from typing import Any, BinaryIO
+
+import numpy as np
+
+from lfd_ros.models.serialization import ModelFormatError, model_from_dict
+
+__all__ = ["ARRAY_MIN_SIZE", "arrays_for_lists", "read_frame", "write_frame"]
+
+#: Numeric lists with at least this many numbers travel as float64 arrays.
+ARRAY_MIN_SIZE = 256
+_HEADER = struct.Struct("<QQ")  # pickle length, number of out-of-band buffers
+_LENGTH = struct.Struct("<Q")
+
+
+def _numeric_array(value: list[Any]) -> np.ndarray | None:
+    """``value`` as a float64 array when it is a (nested, rectangular) list of numbers."""
+    probe: Any = value
+    while isinstance(probe, list) and probe:
+        probe = probe[0]
+    if isinstance(probe, bool) or not isinstance(probe, (int, float)):
+        return None
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):  # ragged or mixed: stays a list
+        return None
+    return array if array.size >= ARRAY_MIN_SIZE else None
+
+
+def arrays_for_lists(data: Any, where: str) -> Any:
+    """``data`` (a parsed model JSON) with every large numeric list as a float64 array.
+
+    Raises
+    ------
+    ModelFormatError
+        A converted list holds NaN or inf (named by its path in ``where``).
+    """
+    if isinstance(data, dict):
+        return {key: arrays_for_lists(item, f"{where}.{key}") for key, item in data.items()}
+    if isinstance(data, list):
+        array = _numeric_array(data) if len(data) else None
+        if array is not None:
+            if not np.isfinite(array).all():
+                raise ModelFormatError(f"{where} has a non-finite value: model values must "
+                                       f"be finite")
+            return array
+        return [arrays_for_lists(item, f"{where}[{index}]") for index, item in enumerate(data)]
+    return data
+
+
+def parse(message: bytes, source: str) -> tuple[str, Any]:
+    """A ``std_msgs/String`` message's CDR bytes → ``("model", data)`` or
+    ``("refused", reason)``."""
+    try:
+        text = _cdr_string(message)
+        try:
+            parsed = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise ModelFormatError(f"{source}: not valid JSON ({err})") from err
+        data = arrays_for_lists(parsed, source)
+        model_from_dict(data, source)  # the model's own checks, with the arrays
+        return "model", data
+    except Exception as err:  # any failure is a refusal with its reason
+        return "refused", str(err) if isinstance(err, ModelFormatError) else (
+            f"{source}: {type(err).__name__}: {err}")
+
+
+def _cdr_string(message: bytes) -> str:
+    """The text of a serialized ``std_msgs/String`` (encapsulation header, uint32 length
+    with the terminating NUL, the bytes)."""
+    if len(message) < 8:
+        raise ModelFormatError(f"not a std_msgs/String message ({len(message)} bytes)")
+    order = "<" if message[1] == 1 else ">"
+    (length,) = struct.unpack_from(f"{order}I", message, 4)
+    if length == 0 or 8 + length > len(message):
+        raise ModelFormatError("not a std_msgs/String message (bad length)")
+    return message[8:8 + length - 1].decode("utf-8")
+
+
+def write_frame(stream: BinaryIO, kind: str, payload: Any) -> None:
+    """One frame: the pickle of ``(kind, payload)`` with its arrays out of band."""
+    buffers: list[pickle.PickleBuffer] = []
+    header = pickle.dumps((kind, payload), protocol=5, buffer_callback=buffers.append)
+    raws = [buffer.raw() for buffer in buffers]
+    stream.write(_HEADER.pack(len(header), len(raws)))
+    stream.write(b"".join(_LENGTH.pack(raw.nbytes) for raw in raws))
+    stream.write(header)
+    for raw in raws:
+        stream.write(raw)
+    stream.flush()
+
+
+def _read_into(stream: io.RawIOBase, buffer: memoryview) -> bool:
+    """Fill ``buffer`` from ``stream`` (the read releases the GIL); False at end of file."""
+    done = 0
+    while done < len(buffer):
+        count = stream.readinto(buffer[done:])
+        if not count:
+            return False
+        done += count
+    return True
+
+
+def _read_exact(stream: io.RawIOBase, size: int) -> bytes | None:
+    buffer = bytearray(size)
+    return bytes(buffer) if _read_into(stream, memoryview(buffer)) else None
+
+
+def read_frame(stream: io.RawIOBase) -> tuple[str, Any] | None:
+    """The next frame of ``stream`` (an unbuffered binary pipe); None at end of file. The
+    arrays are read into fresh buffers the result's arrays then use (no copy)."""
+    head = _read_exact(stream, _HEADER.size)
+    if head is None:
+        return None
+    size, count = _HEADER.unpack(head)
+    lengths_raw = _read_exact(stream, _LENGTH.size * count) if count else b""
+    header = _read_exact(stream, size)
+    if lengths_raw is None or header is None:
+        return None
+    buffers = []
+    for (length,) in _LENGTH.iter_unpack(lengths_raw):
+        buffer = np.empty(length, dtype=np.uint8)  # not zeroed: no work under the GIL
+        if not _read_into(stream, memoryview(buffer)):
+            return None
+        buffers.append(buffer)
+    kind, payload = pickle.loads(header, buffers=buffers)
+    return str(kind), payload
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The child: ``DOMAIN TOPIC NAME NAMESPACE`` (the topic fully resolved)."""
+    domain, topic, name, namespace = (argv if argv is not None else sys.argv[1:])[:4]
+    frames = os.fdopen(os.dup(1), "wb", buffering=0)
+    os.dup2(2, 1)  # anything printed goes to stderr, never into the frames
+    import signal
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import String
+
+    from lfd_ros.nodes.qos import MODEL_QOS
+
+    def leave(*_: Any) -> None:
+        os._exit(0)
+
+    signal.signal(signal.SIGINT, leave)
+    signal.signal(signal.SIGTERM, leave)
+    # The node's process holds our stdin: when it closes (stopped, died), we leave.
+    threading.Thread(target=lambda: (sys.stdin.buffer.read(), leave()), daemon=True).start()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(domain),
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name, namespace=namespace, context=context,
+                             start_parameter_services=False)
+    newest: list[bytes] = []
+    node.create_subscription(String, topic, lambda data: newest.append(data), MODEL_QOS,
+                             raw=True)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    write_frame(frames, "ready", None)
+    while True:
+        executor.spin_once(timeout_sec=0.5)
+        if newest:
+            message = newest[-1]
+            newest.clear()
+            try:
+                write_frame(frames, *parse(message, f"topic {topic}"))
+            except (BrokenPipeError, OSError):
+                leave()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,130 @@
+"""A model on the generator's topic is received, parsed and vetted off the control thread
+(lfd_ros.nodes.model_intake): a DMP with 10⁶ weights per joint (~139 MB of JSON) arriving
+mid-motion does not stop the commands, the old model drives until the new one is
+installed, and the new run starts from zero within the acceleration limit. Waits are on
+conditions with generous timeouts; the large message is published from a process of its
+own, so its conversion does not hold this process's GIL."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+
+from lfd_ros.models.serialization import model_to_dict
+from lfd_ros.nodes.generator import GeneratorNode
+from lfd_ros.nodes.harness import RosHarness
+from lfd_ros.nodes.qos import MODEL_QOS
+from lfd_ros.nodes.sim_robot import SimRobotNode
+from lfd_ros.pipeline import FitConfig, fit
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = [f"panda_joint{i}" for i in range(1, 8)]
+ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
+MODEL_TOPIC = "/learner/model"
+P = Parameter
+
+
+def arm_model(n_weights: int, slow_down: float = 1.0) -> dict[str, Any]:
+    """The arm DMP's dict with ``n_weights`` RBFs per joint (its 50 fitted weights
+    interpolated), its duration ``slow_down`` times the demonstrated one."""
+    data = model_to_dict(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),), joints=tuple(ARM),
+                                       model="dmp", n_weights=50)).model)
+    weights = np.asarray(data["weights"])
+    fitted, wanted = np.linspace(0, 1, len(weights)), np.linspace(0, 1, n_weights)
+    data["weights"] = np.stack([np.interp(wanted, fitted, column) for column in weights.T],
+                               axis=1).tolist()
+    data["hyperparameters"]["n_weights"] = n_weights
+    data["tau"] = data["tau"] * slow_down
+    return data
+
+
+class PublishedCommands:
+    """Every velocity command the generator publishes, with its tick time, and where the
+    model installs fall among them (recorded on the control thread itself)."""
+
+    def __init__(self, generator: GeneratorNode) -> None:
+        self.times: list[float] = []
+        self.commands: list[np.ndarray] = []
+        self.installs: list[int] = []  # index of the first command after each install
+        self.holds: list[tuple[float, str]] = []
+        publish_command = generator._outputs.publish
+        outputs, install, report = generator._outputs, generator._install, generator._report
+
+        def publish(reference: Any, command: Any, **options: Any) -> None:
+            self.times.append(time.monotonic())
+            self.commands.append(np.array(command, dtype=float))
+            publish_command(reference, command, **options)
+
+        def installing(prepared: Any) -> None:
+            install(prepared)
+            self.installs.append(len(self.commands))
+
+        def reporting(output: Any) -> None:
+            if output.status != "moving":
+                self.holds.append((time.monotonic(), output.status))
+            report(output)
+
+        outputs.publish = publish  # type: ignore[method-assign]
+        generator._install = installing  # type: ignore[method-assign]
+        generator._report = reporting  # type: ignore[method-assign]
+
+
+def test_a_large_model_arriving_mid_motion_keeps_the_commands_going(
+        ros: RosHarness, tmp_path: Path) -> None:
+    big = tmp_path / "dmp_1e6.json"
+    big.write_text(json.dumps(arm_model(10**6), separators=(",", ":")))
+    assert big.stat().st_size > 100e6  # the size that held the loop 8.5 s before
+    rate, max_acceleration = 200.0, 1.0
+    sim = ros.add(SimRobotNode, parameter_overrides=[
+        P("joint_names", value=ARM), P("initial_positions", value=ARM_START)])
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        P("rate_hz", value=rate), P("max_acceleration", value=[max_acceleration]),
+        P("state_timeout", value=0.5)])
+    published = PublishedCommands(generator)
+    small = ros.node("model_source").create_publisher(String, MODEL_TOPIC, MODEL_QOS)
+    # A slow first model: it still drives while the large one is received and prepared.
+    small.publish(String(data=json.dumps(arm_model(30, slow_down=40.0))))
+    assert ros.spin_until(lambda: generator.mode == "running" and len(published.commands) > 50,
+                          120)
+    first = generator.model
+    sender = subprocess.Popen(
+        [sys.executable, str(ROOT / "test/publish_model.py"), str(ros.domain_id), MODEL_TOPIC,
+         str(big)], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        sent_from = len(published.commands)
+        started = time.monotonic()
+        assert ros.spin_until(lambda: generator.model is not first, 600), "never installed"
+        elapsed = time.monotonic() - started
+        during = published.commands[sent_from:published.installs[-1]]
+        times = np.array(published.times[sent_from:published.installs[-1]])
+        # The old model drove all along: commands at (generously) a quarter of the rate,
+        # none of them zero, no watchdog hold, no gap anywhere near the state timeout.
+        assert len(during) > 0.25 * rate * elapsed, (len(during), elapsed)
+        assert all(command.any() for command in during)
+        assert not [h for h in published.holds if h[0] >= started], published.holds
+        assert np.diff(times).max() < 0.5
+        assert generator.model is not None and generator.model.weights_.shape == (10**6, 7)
+        # Then the new one drives, from zero: its first command is one acceleration step
+        # (one period's worth at most) from zero, not from the old run's last command.
+        assert ros.spin_until(lambda: len(published.commands) > published.installs[-1] + 20, 60)
+        first_new = published.commands[published.installs[-1]]
+        assert np.abs(first_new).max() <= max_acceleration / rate + 1e-12
+        assert any(c.any() for c in published.commands[published.installs[-1]:])
+        assert generator.failed_ticks == 0
+        assert sim.state is not None
+    finally:
+        sender.terminate()
+        try:
+            sender.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            sender.kill()
+            sender.wait()
