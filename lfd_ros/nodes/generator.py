@@ -13,10 +13,11 @@ message, a model error), zero is published, the cause is logged and the node kee
 running.
 
 Inputs: the model (``model_topic``, a ``std_msgs/String`` with the model JSON, latched;
-or ``model_file``), the state (``state_source``: ``joint_state`` — ``sensor_msgs/JointState``
-by joint name; ``pose`` — ``geometry_msgs/PoseStamped``; ``tf`` — ``base_frame`` →
-``tip_frame``), a goal override ``~/goal`` (``std_msgs/Float64MultiArray``, one value per
-model dimension), and ``~/start`` / ``~/stop`` (``std_srvs/Trigger``).
+or ``model_file``, read at start), the state (``state_source``: ``joint_state`` —
+``sensor_msgs/JointState`` by joint name; ``pose`` — ``geometry_msgs/PoseStamped``;
+``tf`` — ``base_frame`` → ``tip_frame``), a goal override ``~/goal``
+(``std_msgs/Float64MultiArray``, one value per model dimension), and ``~/start`` /
+``~/stop`` (``std_srvs/Trigger``).
 
 Outputs (``outputs``, one or more; :mod:`lfd_ros.nodes.command_outputs`):
 ``velocity_commands`` (Float64MultiArray in ``controller_joints`` order, for ros2_control
@@ -33,11 +34,20 @@ on stop and on shutdown (never depending on the state); a model is refused, with
 reason, and the previous one kept, when its dimension names do not match the state, its
 goal is outside the workspace bounds, or its dry run (start and a few ticks, the model
 unchanged) fails or produces NaN/inf; a goal on ``~/goal`` outside the bounds is refused; a new
-model takes over from the current state and command (hot swap) within the acceleration
-limit. Cartesian velocities (x, y, z) are limited as a speed (norm), not per axis.
-Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
-motion, for models with x/y/z dimensions), ``~/markers`` (``visualization_msgs/MarkerArray``,
-latched, the same models: demonstrations, planned path, goal, field arrows;
+model takes over from the current state (hot swap), its command ramping up from zero within
+the acceleration limit (never on from the last command sent: after any gap — a stalled
+loop, a stale state, a swap, a stop/start — the ramp starts from zero).
+
+Nothing but the tick on the control thread: a model from ``model_topic`` is received and
+parsed in a child process and vetted (dry run included) on a worker thread against a
+snapshot of the state the tick hands over (:mod:`lfd_ros.nodes.model_intake`); the tick
+installs the result between two ticks (a reference swap; newest wins). The markers and
+the ``~/path`` preview are drawn on a view worker, ``/diagnostics`` is computed on a worker
+of its own (:mod:`lfd_ros.nodes.latest_worker`). Cartesian velocities (x, y, z) are limited
+as a speed (norm), not per axis. Also published: ``~/path`` (``nav_msgs/Path`` preview of
+the planned motion, for models with x/y/z dimensions), ``~/markers``
+(``visualization_msgs/MarkerArray``, latched, the same models: demonstrations, planned
+path, goal, field arrows;
 :mod:`lfd_ros.nodes.markers`, docs/rviz.md) and ``/diagnostics`` (achieved rate and tick
 time statistics, once a second: :mod:`lfd_ros.nodes.generator_diagnostics`,
 :mod:`lfd_ros.control.tick_statistics`). Parameters: :mod:`lfd_ros.nodes.generator_parameters`.
@@ -186,6 +196,7 @@ class GeneratorNode(Node):
         self._markers: MarkerPublisher | None = None
         self._intake: ModelIntake[PreparedModel] | None = None
         self._views: LatestWorker | None = None
+        self._reporter: LatestWorker | None = None  # /diagnostics, off the control thread
         self._drawn_model: MotionModel | None = None  # the model the markers show
         self._timer: Any = None
         self._timer_ticks = True  # False once detach_control_timer handed the tick out
@@ -209,6 +220,8 @@ class GeneratorNode(Node):
             lambda: self._state_timeout)
         self._markers = MarkerPublisher(self, values)
         self._views = LatestWorker(f"{self.get_name()}_views", self.get_logger(), "views")
+        self._reporter = LatestWorker(f"{self.get_name()}_diagnostics", self.get_logger(),
+                                      "diagnostics")
         self._intake = ModelIntake(self, values["model_topic"], self._prepare_from_topic)
         self.create_subscription(Float64MultiArray, "~/goal", self._on_goal, 10)
         self.create_service(Trigger, "~/start", self._on_start)
@@ -245,11 +258,11 @@ class GeneratorNode(Node):
     def _close_workers(self) -> None:
         """Stop the model intake (its receiver process), the view worker and the markers'
         reader."""
-        for name in ("_intake", "_views", "_markers"):
+        for name in ("_intake", "_views", "_reporter", "_markers"):
             worker = getattr(self, name, None)
             if worker is not None:
                 worker.close()
-        self._intake = self._views = None
+        self._intake = self._views = self._reporter = None
 
     @property
     def trajectory_state(self) -> str:
@@ -552,6 +565,15 @@ class GeneratorNode(Node):
         return self._statistics.summary()
 
     def _publish_diagnostics(self) -> None:
+        """(Timer, once a second.) Hand the statistics and the message to the diagnostics
+        worker: at 1 kHz their percentiles over 5000 ticks would take a period of the
+        control thread's."""
+        if self._reporter is not None:
+            self._reporter.submit(self._send_diagnostics)
+
+    def _send_diagnostics(self) -> None:
+        """(Diagnostics worker.) ``/diagnostics`` now. Reading the statistics while the
+        control thread adds to them is safe: each window is copied in one C call."""
         array = generator_diagnostics(
             self.get_fully_qualified_name(), self.statistics(), self.rate_hz, self.mode,
             self.hold_reason if self.watchdog_active else "", self.failed_ticks,

@@ -9,7 +9,10 @@ from collections.abc import Callable
 
 from rclpy.impl.rcutils_logger import RcutilsLogger
 
-__all__ = ["LatestWorker"]
+__all__ = ["CLOSE_TIMEOUT", "LatestWorker"]
+
+#: s :meth:`LatestWorker.close` waits for a job under way.
+CLOSE_TIMEOUT = 10.0
 
 
 class LatestWorker:
@@ -55,9 +58,15 @@ class LatestWorker:
                 self._logger.error(f"{self._what}: {type(err).__name__}: {err}")
             self.done += 1
 
-    def close(self) -> None:
-        """Stop the worker (a job under way finishes on its own; waiting ones are dropped)."""
+    def close(self, timeout: float = CLOSE_TIMEOUT) -> None:
+        """Stop the worker: a waiting job is dropped, one under way is waited for (up to
+        ``timeout`` s), so nothing publishes through a node being destroyed (rclpy
+        crashed when a publisher was destroyed while another thread published on it)."""
         with self._wake:
             self._closed = True
             self._job = None
             self._wake.notify()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+            if self._thread.is_alive():
+                self._logger.warning(f"{self._what}: a job still runs after {timeout} s")

@@ -69,7 +69,7 @@ from numpy.typing import NDArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from lfd_ros.control.assistance_control import (
@@ -87,10 +87,11 @@ from lfd_ros.control.teleoperation import (
 )
 from lfd_ros.data import conversions as conv
 from lfd_ros.models.assistance import AssistanceModel
-from lfd_ros.models.serialization import model_from_json
+from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.delivery import wait_for_delivery
+from lfd_ros.nodes.model_intake import ModelIntake
 from lfd_ros.nodes.parameters import current_values, declare
-from lfd_ros.nodes.qos import COMMAND_QOS, MODEL_QOS, STATE_QOS
+from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
 from lfd_ros.nodes.teleop_inputs import JointStateInput, PoseInput
 from lfd_ros.nodes.teleop_parameters import (
     SPECS,
@@ -180,9 +181,11 @@ class TeleopMappingNode(Node):
         self.create_service(Trigger, "~/record/start", self._on_record_start)
         self.create_service(Trigger, "~/record/stop", self._on_record_stop)
         self.create_service(Trigger, "~/assistance/start", self._on_assistance_start)
-        if values["assistance_model_topic"]:
-            self.create_subscription(String, values["assistance_model_topic"],
-                                     self._on_assistance_model, MODEL_QOS)
+        #: The assistance model topic, received, parsed and checked off the control
+        #: thread (:mod:`lfd_ros.nodes.model_intake`); the tick installs the result.
+        self._intake: ModelIntake[AssistanceModel] | None = (
+            ModelIntake(self, values["assistance_model_topic"], self._check_assistance)
+            if values["assistance_model_topic"] else None)
         self._channel_topics = (f"{self.get_fully_qualified_name()}/reference",
                                 f"{self.get_fully_qualified_name()}/slave_force")
         self._timer: Any = self.create_timer(self.period, self._tick)
@@ -237,16 +240,22 @@ class TeleopMappingNode(Node):
         if previous is not None and previous.model is self.assistance_model:
             self.assistance.runner = previous.runner
 
-    def _on_assistance_model(self, msg: String) -> None:
-        """A model on ``assistance_model_topic``: used if it is an assistance model for the
-        slave's joints, else refused with a log line (the last good model stays)."""
+    def _check_assistance(self, model: MotionModel, origin: str) -> AssistanceModel | None:
+        """(Intake worker.) A model from ``assistance_model_topic``: the assistance model
+        for the slave's joints, else None with a log line (the last good model stays)."""
         try:
-            model = check_model(model_from_json(msg.data, "assistance_model_topic"),
-                                list(self._values["slave_joints"]))
+            return check_model(model, list(self._values["slave_joints"]))
         except ValueError as err:
             self.get_logger().error(f"assistance model refused: {err}")
-            return
-        self._use_assistance(model, self._values["assistance_model_topic"])
+            return None
+
+    def destroy_node(self) -> None:
+        """Stop the model intake (its receiver process), then destroy the node."""
+        intake = getattr(self, "_intake", None)  # None also when construction failed early
+        if intake is not None:
+            intake.close()
+            self._intake = None
+        super().destroy_node()
 
     def _on_assistance_start(self, request: Trigger.Request, response: Trigger.Response
                              ) -> Trigger.Response:
@@ -378,6 +387,9 @@ class TeleopMappingNode(Node):
     def _tick(self) -> None:
         """One guarded tick: whatever fails, zero is published and the cause logged."""
         try:
+            model = self._intake.take() if self._intake is not None else None
+            if model is not None:  # checked on the intake's worker: a swap between ticks
+                self._use_assistance(model, self._values["assistance_model_topic"])
             self._control_tick()
         except Exception as err:  # the loop must survive anything
             self.failed_ticks += 1
