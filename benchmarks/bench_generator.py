@@ -452,6 +452,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true",
                         help="only the comparison of the tick in the node with the direct "
                         "call: 3 repeats of 3 s at 500 Hz")
+    parser.add_argument("--rates", default="100,500,1000",
+                        help="comma-separated rates (Hz) of the timing part")
     parser.add_argument("--root", type=Path, default=ROOT,
                         help="the tree to measure (default: this checkout)")
     args = parser.parse_args()
@@ -472,7 +474,7 @@ def main() -> None:
         summary = []
         interleaved = []
         with unique_domain_id() as domain:
-            for rate in (100.0, 500.0, 1000.0):
+            for rate in (float(r) for r in args.rates.split(",")):
                 period = 1.0 / rate
                 runs = run_generator(rate, args.seconds, args.repeats, dmp_json, domain)
                 plain = np.array([timing(run["plain"], period) for run in runs])

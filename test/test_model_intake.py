@@ -22,6 +22,7 @@ from std_msgs.msg import String
 from lfd_ros.models.serialization import model_to_dict
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.harness import RosHarness
+from lfd_ros.nodes.model_intake import ModelIntake
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.nodes.sim_robot import SimRobotNode
 from lfd_ros.pipeline import FitConfig, fit
@@ -128,3 +129,54 @@ def test_a_large_model_arriving_mid_motion_keeps_the_commands_going(
         except subprocess.TimeoutExpired:
             sender.kill()
             sender.wait()
+
+
+def test_a_newer_model_supersedes_one_being_prepared(ros: RosHarness) -> None:
+    node = ros.node("intake_host")
+    prepared: list[int] = []
+    intake: ModelIntake[int] | None = None
+
+    def prepare(model: Any, origin: str) -> int:
+        n_weights = int(model.n_weights)
+        prepared.append(n_weights)
+        if len(prepared) == 1:  # slow: the newer model arrives meanwhile
+            assert intake is not None
+            deadline = time.monotonic() + 60
+            while not intake._newer_waiting() and time.monotonic() < deadline:
+                time.sleep(0.01)
+        return n_weights
+
+    intake = ModelIntake(node, MODEL_TOPIC, prepare)
+    try:
+        publisher = node.create_publisher(String, MODEL_TOPIC, MODEL_QOS)
+        publisher.publish(String(data=json.dumps(arm_model(20))))
+        assert ros.spin_until(lambda: len(prepared) == 1, 120)
+        publisher.publish(String(data="{not a model"))  # refused in the child, logged
+        publisher.publish(String(data=json.dumps(arm_model(40))))
+        assert ros.spin_until(lambda: len(prepared) == 2, 120)
+        assert ros.spin_until(lambda: intake._ready is not None, 30)
+        assert intake.take() == 40  # the newest; the one prepared first never handed over
+        assert intake.take() is None  # once
+        assert intake.superseded >= 1
+    finally:
+        intake.close()
+    assert intake._child.poll() is not None  # the receiver process is gone
+
+
+def test_a_refused_message_leaves_the_running_model(ros: RosHarness) -> None:
+    sim = ros.add(SimRobotNode, parameter_overrides=[
+        P("joint_names", value=ARM), P("initial_positions", value=ARM_START)])
+    generator = ros.add(GeneratorNode, parameter_overrides=[P("rate_hz", value=100.0)])
+    publisher = ros.node("model_source").create_publisher(String, MODEL_TOPIC, MODEL_QOS)
+    publisher.publish(String(data=json.dumps(arm_model(30, slow_down=20.0))))
+    assert ros.spin_until(lambda: generator.mode == "running", 120)
+    first = generator.model
+    assert generator._intake is not None
+    received = generator._intake.received
+    bad = arm_model(30)
+    bad["weights"][3][2] = float("nan")  # NaN in the weights: refused by the receiver
+    publisher.publish(String(data=json.dumps(bad)))
+    assert ros.spin_until(lambda: generator._intake.received > received, 120)
+    ros.spin_for(0.5)
+    assert generator.model is first and generator.mode == "running"
+    assert sim.state is not None

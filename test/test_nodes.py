@@ -358,7 +358,14 @@ def test_path_preview_and_diagnostics(ros: RosHarness) -> None:
     diagnostics = Recorder(ros, DiagnosticArray, "/diagnostics")
     planar_setup(ros, "velocity", "twist")
     model_publisher(ros).publish(String(data=planar_model_json("seds")))
-    assert ros.spin_until(lambda: preview.messages and len(diagnostics.messages) >= 2, 60)
+
+    def model_in_diagnostics() -> bool:
+        last = diagnostics.messages[-1].status[0] if diagnostics.messages else None
+        return last is not None and any(v.key == "model" and v.value == "SEDS"
+                                        for v in last.values)
+
+    # The model arrives through the intake's receiver process: wait for it by name.
+    assert ros.spin_until(lambda: bool(preview.messages) and model_in_diagnostics(), 60)
     poses = preview.messages[-1].poses
     assert len(poses) > 10
     first, last = poses[0].pose.position, poses[-1].pose.position
