@@ -282,12 +282,20 @@ def large_dmp_json(n_weights: int, slow_down: float = 1.0) -> str:
     return json.dumps(data, separators=(",", ":"))
 
 
-def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.0
-               ) -> dict[str, float]:
+def _gap_statistics(gaps: np.ndarray, rate: float) -> dict[str, float]:
+    return {"ticks": float(len(gaps)), "gap_p50": float(np.percentile(gaps, 50)),
+            "gap_p99": float(np.percentile(gaps, 99)), "gap_max": float(gaps.max()),
+            "over_two": float((gaps > 2.0 / rate).sum())}
+
+
+def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.0,
+               baseline: float = 10.0) -> dict[str, dict[str, float]]:
     """The generator at ``rate`` on its deadline loop (as the executable), a slow DMP
-    driving the ``sim_robot`` process (state at 1 kHz), while another process publishes
-    ``large_file`` on the model topic: the tick-to-tick gaps (s) from that publisher's
-    start until the large model is installed, and how long that took."""
+    driving the ``sim_robot`` process (state at 1 kHz): first ``baseline`` s with no model
+    arriving (the machine's own gaps, the peer), then another process publishes
+    ``large_file`` on the model topic: the tick-to-tick gaps (s) of both windows, the
+    second from that publisher's start until the large model is installed, and how long
+    that took."""
     sim = _start_simulator(domain)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     try:
@@ -299,6 +307,8 @@ def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.
             statistics = generator._statistics
             statistics.starts = deque(maxlen=int(rate * timeout * 2))
             first = generator.model
+            quiet_from = time.monotonic()
+            loop.spin_until(lambda: False, baseline)
             started = time.monotonic()
             publisher = Path(__file__).resolve().parents[1] / "test/publish_model.py"
             sender = subprocess.Popen([sys.executable, str(publisher),
@@ -310,31 +320,34 @@ def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.
             finally:
                 sender.terminate()
                 sender.wait(timeout=30)
-            starts = np.array([t for t in statistics.starts if t >= started])
-            gaps = np.diff(starts[starts <= started + took])
-            return {"installed": float(installed), "took": took, "ticks": float(len(gaps)),
-                    "gap_p50": float(np.percentile(gaps, 50)),
-                    "gap_p99": float(np.percentile(gaps, 99)), "gap_max": float(gaps.max()),
-                    "over_two": float((gaps > 2.0 / rate).sum()),
-                    "holds": float(bool(generator.watchdog_active))}
+            starts = np.array(statistics.starts)
+            quiet = np.diff(starts[(starts >= quiet_from) & (starts < started)])
+            arriving = np.diff(starts[(starts >= started) & (starts <= started + took)])
+            return {"quiet": _gap_statistics(quiet, rate),
+                    "arriving": {**_gap_statistics(arriving, rate), "took": took,
+                                 "installed": float(installed)}}
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=30)
 
 
-def report_intake(rate: float, runs: list[dict[str, float]]) -> None:
-    """Print :func:`run_intake`'s runs and their medians."""
+def report_intake(rate: float, runs: list[dict[str, dict[str, float]]]) -> None:
+    """Print :func:`run_intake`'s runs and their medians, no model arriving | arriving."""
     print(f"\nintake: a DMP with 10^6 weights per joint arriving on ~/model mid-motion, "
           f"generator {rate:.0f} Hz (deadline loop), sim_robot at 1 kHz; tick-to-tick gaps "
-          f"from the publisher's start until the model is installed")
+          f"with no model arriving (the same node just before) | from the publisher's start "
+          f"until the model is installed; medians over {len(runs)} runs (each run)")
     for key, label, scale in (("took", "until installed, s", 1.0),
-                              ("ticks", "ticks meanwhile", 1.0),
+                              ("ticks", "ticks", 1.0),
                               ("gap_p50", "gap p50, ms", 1e3), ("gap_p99", "gap p99, ms", 1e3),
                               ("gap_max", "gap max, ms", 1e3),
                               ("over_two", f"gaps > 2 periods ({2e3 / rate:.0f} ms)", 1.0)):
-        values = [run[key] * scale for run in runs]
-        print(f"  {label:<28} median {median(values):9.2f}  "
-              f"({', '.join(f'{v:.2f}' for v in values)})")
+        cells = []
+        for window in ("quiet", "arriving"):
+            values = [run[window][key] * scale for run in runs if key in run[window]]
+            cells.append(f"{median(values):9.2f} ({', '.join(f'{v:.2f}' for v in values)})"
+                         if values else f"{'—':>9}")
+        print(f"  {label:<28} {cells[0]:<28} | {cells[1]}")
 
 
 CHUNK_SKIP = 2  # periods dropped at the start of each interleaved chunk

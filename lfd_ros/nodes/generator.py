@@ -61,10 +61,10 @@ stacks with a lifecycle manager: :mod:`lfd_ros.nodes.managed_generator` (executa
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -107,7 +107,7 @@ FloatArray = NDArray[np.float64]
 RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class PreparedModel:
     """A vetted model and what runs it, made off the control thread and installed between
     two ticks (:meth:`GeneratorNode._install`).
@@ -126,6 +126,10 @@ class PreparedModel:
         The parameter values it was prepared with (newer ones are applied on install).
     around : StateSample or None
         The state snapshot it was vetted with (the markers' arrows are drawn around it).
+    begun : bool
+        The run was started (:meth:`ControlStep.begin`) on the worker, from a snapshot
+        taken after the dry run: starting a DMP with 10⁶ weights per joint takes ~70 ms,
+        which the control thread must not spend.
     """
 
     model: MotionModel
@@ -134,6 +138,7 @@ class PreparedModel:
     origin: str
     values: dict[str, Any]
     around: StateSample | None
+    begun: bool = False
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -298,8 +303,17 @@ class GeneratorNode(Node):
         """(Intake worker.) Vet a model from the topic against a snapshot of the newest
         state, which the control thread hands over at its next tick."""
         assert self._intake is not None
-        message = self._intake.snapshot(timeout=max(1.0, 20 * self.period))
-        return self._prepare(model, origin, message)
+        timeout = max(1.0, 20 * self.period)
+        prepared = self._prepare(model, origin, self._intake.snapshot(timeout))
+        if prepared is None or self.mode != "running":
+            return prepared
+        state = StateSnapshot(self._state, self._intake.snapshot(timeout))  # after the dry run
+        position = state.read(prepared.extract)
+        if position is None:
+            return prepared  # the control thread starts it on install, if it can
+        now = time.monotonic()
+        prepared.control.begin(StateSample(position, now), now)
+        return dataclasses.replace(prepared, begun=True)
 
     def _prepare(self, model: MotionModel, origin: str, message: Any) -> PreparedModel | None:
         """Vet ``model`` against the state ``message`` (names, outputs, bounds, dry run) and
@@ -339,7 +353,9 @@ class GeneratorNode(Node):
         self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from "
                                f"{prepared.origin}")
         sample = self._sample() if self.mode == "running" else None
-        if sample is not None:
+        if sample is not None and prepared.begun:
+            control.last_tick = time.monotonic() - self.period  # its first tick is now
+        elif sample is not None:
             control.begin(sample, time.monotonic())
         elif self.mode == "done":
             self.mode = "idle"

@@ -34,8 +34,11 @@ import numpy as np
 
 from lfd_ros.models.serialization import ModelFormatError, model_from_dict
 
-__all__ = ["ARRAY_MIN_SIZE", "arrays_for_lists", "read_frame", "write_frame"]
+__all__ = ["ARRAY_MIN_SIZE", "NICENESS", "arrays_for_lists", "read_frame", "write_frame"]
 
+#: The child's niceness: parsing a large model must not take the CPU from the control loop
+#: (2 cores).
+NICENESS = 10
 #: Numeric lists with at least this many numbers travel as float64 arrays.
 ARRAY_MIN_SIZE = 256
 _HEADER = struct.Struct("<QQ")  # pickle length, number of out-of-band buffers
@@ -161,6 +164,7 @@ def main(argv: list[str] | None = None) -> None:
     domain, topic, name, namespace = (argv if argv is not None else sys.argv[1:])[:4]
     frames = os.fdopen(os.dup(1), "wb", buffering=0)
     os.dup2(2, 1)  # anything printed goes to stderr, never into the frames
+    os.nice(NICENESS)  # background work: the control loop's process wins the CPU
     import signal
 
     import rclpy
