@@ -46,13 +46,13 @@ def test_hostile_model_json_is_refused_and_a_restarted_node_survives_it_again(
         since = time.monotonic()
         teleop = ros.add(TeleopMappingNode, parameter_overrides=teleop_parameters(
             mode="assistance", start_enabled=False))
-        assert ros.spin_until(lambda since=since: log.matching("assistance model refused",
+        assert ros.spin_until(lambda since=since: log.matching("rejected a model",
                                                                since), 30)
         assert teleop.assistance_model is None
         answer = ros.call(teleop, Trigger, "~/enable")  # alive: its services answer
         assert answer is not None and answer.success
         ros.remove(teleop)
-    refusal = log.matching("assistance model refused")[0]
+    refusal = log.matching("rejected a model")[0]
     assert "topic /learner/model" in refusal
 
 

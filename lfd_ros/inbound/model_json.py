@@ -12,13 +12,16 @@ the node again.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
+from typing import Any
 
 from lfd_ros.models.base import MotionModel
-from lfd_ros.models.serialization import ModelFormatError, model_from_json
+from lfd_ros.models.serialization import ModelFormatError, model_from_dict
 
-__all__ = ["MAX_MODEL_BYTES", "parse_model_json", "read_model_file"]
+__all__ = ["MAX_MODEL_BYTES", "build_model", "parse_model_data", "parse_model_json",
+           "read_model_file"]
 
 #: Default size limit of a model text, bytes (64 MiB: a DMP of ~400 000 weights; the
 #: bundled models are a few kB).
@@ -30,30 +33,51 @@ def _too_large(size: int, source: str, max_bytes: int) -> ModelFormatError:
                             f"{max_bytes} bytes (max_model_bytes)")
 
 
-def parse_model_json(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_BYTES
-                     ) -> MotionModel:
-    """The model in ``text`` (JSON; ``bytes`` are decoded as UTF-8).
+def parse_model_data(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_BYTES
+                     ) -> Any:
+    """The parsed JSON of a model text (not yet a model): its size checked before it is
+    parsed, any parser failure one :class:`ModelFormatError`.
 
     Parameters
     ----------
     text : str or bytes
-        The model JSON (:func:`lfd_ros.models.serialization.model_to_json`).
+        The model JSON (``bytes`` are decoded as UTF-8).
     source : str
         Where it came from (``topic /learner/model``, a file name), for the error.
     max_bytes : int, optional
-        Largest text accepted, bytes (its length is checked before it is parsed).
+        Largest text accepted, bytes.
 
     Raises
     ------
     ModelFormatError
-        Too large, or refused by the parser or the model builder, whatever the cause.
+        Too large, not UTF-8, not JSON, nested too deeply, out of memory.
     """
     if len(text) > max_bytes:  # a str's length is at most its UTF-8 size
         raise _too_large(len(text), source, max_bytes)
     try:
         if isinstance(text, bytes):
             text = text.decode("utf-8")
-        return model_from_json(text, source)
+        return json.loads(text)
+    except RecursionError as err:
+        raise ModelFormatError(f"{source}: the JSON nests too deeply to be a model") from err
+    except MemoryError as err:
+        raise ModelFormatError(f"{source}: not enough memory to read the model") from err
+    except ValueError as err:  # JSONDecodeError, UnicodeDecodeError, digit limits
+        raise ModelFormatError(f"{source}: not valid JSON ({err})") from err
+
+
+def build_model(data: Any, source: str) -> MotionModel:
+    """The model of parsed model JSON ``data``; whatever the builder raises is one
+    :class:`ModelFormatError`.
+
+    Raises
+    ------
+    ModelFormatError
+        Naming ``source``: an unknown type, a missing or mistyped field, a value out of
+        range, a number too large for a float, nesting that exhausts the recursion.
+    """
+    try:
+        return model_from_dict(data, source)
     except ModelFormatError:
         raise
     except RecursionError as err:
@@ -63,6 +87,19 @@ def parse_model_json(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_
     except Exception as err:  # any other builder failure is a bad model, not a crash
         raise ModelFormatError(f"{source}: not a valid model ({type(err).__name__}: "
                                f"{err})") from err
+
+
+def parse_model_json(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_BYTES
+                     ) -> MotionModel:
+    """The model in ``text`` (JSON; ``bytes`` are decoded as UTF-8):
+    :func:`parse_model_data` then :func:`build_model`.
+
+    Raises
+    ------
+    ModelFormatError
+        Too large, or refused by the parser or the model builder, whatever the cause.
+    """
+    return build_model(parse_model_data(text, source, max_bytes), source)
 
 
 def read_model_file(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> MotionModel:

@@ -13,10 +13,11 @@ message, a model error), zero is published, the cause is logged and the node kee
 running.
 
 Inputs: the model (``model_topic``, a ``std_msgs/String`` with the model JSON, latched;
-or ``model_file``), the state (``state_source``: ``joint_state`` — ``sensor_msgs/JointState``
-by joint name; ``pose`` — ``geometry_msgs/PoseStamped``; ``tf`` — ``base_frame`` →
-``tip_frame``), a goal override ``~/goal`` (``std_msgs/Float64MultiArray``, one value per
-model dimension), and ``~/start`` / ``~/stop`` (``std_srvs/Trigger``).
+or ``model_file``, read at start), the state (``state_source``: ``joint_state`` —
+``sensor_msgs/JointState`` by joint name; ``pose`` — ``geometry_msgs/PoseStamped``;
+``tf`` — ``base_frame`` → ``tip_frame``), a goal override ``~/goal``
+(``std_msgs/Float64MultiArray``, one value per model dimension), and ``~/start`` /
+``~/stop`` (``std_srvs/Trigger``).
 
 Outputs (``outputs``, one or more; :mod:`lfd_ros.nodes.command_outputs`):
 ``velocity_commands`` (Float64MultiArray in ``controller_joints`` order, for ros2_control
@@ -33,11 +34,20 @@ on stop and on shutdown (never depending on the state); a model is refused, with
 reason, and the previous one kept, when its dimension names do not match the state, its
 goal is outside the workspace bounds, or its dry run (start and a few ticks, the model
 unchanged) fails or produces NaN/inf; a goal on ``~/goal`` outside the bounds is refused; a new
-model takes over from the current state and command (hot swap) within the acceleration
-limit. Cartesian velocities (x, y, z) are limited as a speed (norm), not per axis.
-Also published: ``~/path`` (``nav_msgs/Path`` preview of the planned
-motion, for models with x/y/z dimensions), ``~/markers`` (``visualization_msgs/MarkerArray``,
-latched, the same models: demonstrations, planned path, goal, field arrows;
+model takes over from the current state (hot swap), its command ramping up from zero within
+the acceleration limit (never on from the last command sent: after any gap — a stalled
+loop, a stale state, a swap, a stop/start — the ramp starts from zero).
+
+Nothing but the tick on the control thread: a model from ``model_topic`` is received and
+parsed in a child process and vetted (dry run included) on a worker thread against a
+snapshot of the state the tick hands over (:mod:`lfd_ros.nodes.model_intake`); the tick
+installs the result between two ticks (a reference swap; newest wins). The markers and
+the ``~/path`` preview are drawn on a view worker, ``/diagnostics`` is computed on a worker
+of its own (:mod:`lfd_ros.nodes.latest_worker`). Cartesian velocities (x, y, z) are limited
+as a speed (norm), not per axis. Also published: ``~/path`` (``nav_msgs/Path`` preview of
+the planned motion, for models with x/y/z dimensions), ``~/markers``
+(``visualization_msgs/MarkerArray``, latched, the same models: demonstrations, planned
+path, goal, field arrows;
 :mod:`lfd_ros.nodes.markers`, docs/rviz.md) and ``/diagnostics`` (achieved rate and tick
 time statistics, once a second: :mod:`lfd_ros.nodes.generator_diagnostics`,
 :mod:`lfd_ros.control.tick_statistics`). Parameters: :mod:`lfd_ros.nodes.generator_parameters`.
@@ -51,6 +61,7 @@ stacks with a lifecycle manager: :mod:`lfd_ros.nodes.managed_generator` (executa
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
 import time
 from collections.abc import Callable
@@ -63,7 +74,7 @@ from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import Bool, Float64MultiArray, String
+from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger
 
 from lfd_ros.control.model_check import ModelCheckError
@@ -74,7 +85,6 @@ from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
 from lfd_ros.inbound import (
     check_multi_array,
     check_per_dimension,
-    parse_model_json,
     read_model_file,
 )
 from lfd_ros.models.base import MotionModel
@@ -88,8 +98,16 @@ from lfd_ros.nodes.generator_parameters import (
     control_settings,
     validate,
 )
+from lfd_ros.nodes.latest_worker import LatestWorker
 from lfd_ros.nodes.markers import MarkerPublisher
-from lfd_ros.nodes.model_acceptance import control_for, reconfigure, vet_goal, vet_model
+from lfd_ros.nodes.model_acceptance import (
+    StateSnapshot,
+    control_for,
+    reconfigure,
+    vet_goal,
+    vet_model,
+)
+from lfd_ros.nodes.model_intake import ModelIntake
 from lfd_ros.nodes.parameters import check_values, current_values, declare
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.nodes.state_input import Extractor, StateInput
@@ -98,6 +116,40 @@ from lfd_ros.nodes.trajectory_stream import TrajectoryStream
 FloatArray = NDArray[np.float64]
 #: The parameter fixing the loop's period, checked when the parameters are declared.
 RATE_SPECS = tuple(spec for spec in SPECS if spec.name == "rate_hz")
+
+
+@dataclasses.dataclass(frozen=True)
+class PreparedModel:
+    """A vetted model and what runs it, made off the control thread and installed between
+    two ticks (:meth:`GeneratorNode._install`).
+
+    Attributes
+    ----------
+    model : MotionModel
+    extract : callable
+        State message → state vector (D,) in the model's dimensions.
+    control : ControlStep
+        A new control step for the model (the installing tick carries the running one's
+        command history over when the dimensions match).
+    origin : str
+        Where the model came from, for the log line.
+    values : dict
+        The parameter values it was prepared with (newer ones are applied on install).
+    around : StateSample or None
+        The state snapshot it was vetted with (the markers' arrows are drawn around it).
+    begun : bool
+        The run was started (:meth:`ControlStep.begin`) on the worker, from a snapshot
+        taken after the dry run: starting a DMP with 10⁶ weights per joint takes ~70 ms,
+        which the control thread must not spend.
+    """
+
+    model: MotionModel
+    extract: Extractor
+    control: ControlStep
+    origin: str
+    values: dict[str, Any]
+    around: StateSample | None
+    begun: bool = False
 
 
 def _guarded(callback: Callable[..., None]) -> Callable[..., None]:
@@ -160,6 +212,10 @@ class GeneratorNode(Node):
         self._outputs: CommandOutputs | None = None
         self._trajectory: TrajectoryStream | None = None
         self._markers: MarkerPublisher | None = None
+        self._intake: ModelIntake[PreparedModel] | None = None
+        self._views: LatestWorker | None = None
+        self._reporter: LatestWorker | None = None  # /diagnostics, off the control thread
+        self._drawn_model: MotionModel | None = None  # the model the markers show
         self._timer: Any = None
         self._timer_ticks = True  # False once detach_control_timer handed the tick out
 
@@ -182,7 +238,11 @@ class GeneratorNode(Node):
             lambda: self.mode == "running" and not self.watchdog_active,
             lambda: self._state_timeout)
         self._markers = MarkerPublisher(self, values)
-        self.create_subscription(String, values["model_topic"], self._on_model, MODEL_QOS)
+        self._views = LatestWorker(f"{self.get_name()}_views", self.get_logger(), "views")
+        self._reporter = LatestWorker(f"{self.get_name()}_diagnostics", self.get_logger(),
+                                      "diagnostics")
+        self._intake = ModelIntake(self, values["model_topic"], self._prepare_from_topic,
+                                   self._max_model_bytes)
         self._goal_topic = self.resolve_topic_name("~/goal")
         self.create_subscription(Float64MultiArray, self._goal_topic, self._on_goal, 10)
         self.create_service(Trigger, "~/start", self._on_start)
@@ -231,10 +291,17 @@ class GeneratorNode(Node):
         if state is not None:
             state.close()
             self._state = None
-        markers = getattr(self, "_markers", None)
-        if markers is not None:
-            markers.close()
+        self._close_workers()
         super().destroy_node()
+
+    def _close_workers(self) -> None:
+        """Stop the model intake (its receiver process), the view worker and the markers'
+        reader."""
+        for name in ("_intake", "_views", "_reporter", "_markers"):
+            worker = getattr(self, name, None)
+            if worker is not None:
+                worker.close()
+        self._intake = self._views = self._reporter = None
 
     @property
     def trajectory_state(self) -> str:
@@ -256,44 +323,77 @@ class GeneratorNode(Node):
         self._trajectory.tick()
 
     def _accept_model(self, model: MotionModel, origin: str) -> bool:
+        """Vet ``model`` and install it now, on the calling thread (``model_file`` at
+        build time, tests, benchmarks); a model from the topic goes through the intake
+        instead (:mod:`lfd_ros.nodes.model_intake`). False when refused (logged)."""
+        self._state.poll()
+        prepared = self._prepare(model, origin, self._state.message)
+        if prepared is None:
+            return False
+        self._install(prepared)
+        return True
+
+    def _prepare_from_topic(self, model: MotionModel, origin: str) -> PreparedModel | None:
+        """(Intake worker.) Vet a model from the topic against a snapshot of the newest
+        state, which the control thread hands over at its next tick."""
+        assert self._intake is not None
+        timeout = max(1.0, 20 * self.period)
+        prepared = self._prepare(model, origin, self._intake.snapshot(timeout))
+        if prepared is None or self.mode != "running":
+            return prepared
+        state = StateSnapshot(self._state, self._intake.snapshot(timeout))  # after the dry run
+        position = state.read(prepared.extract)
+        if position is None:
+            return prepared  # the control thread starts it on install, if it can
+        now = time.monotonic()
+        prepared.control.begin(StateSample(position, now), now)
+        return dataclasses.replace(prepared, begun=True)
+
+    def _prepare(self, model: MotionModel, origin: str, message: Any) -> PreparedModel | None:
+        """Vet ``model`` against the state ``message`` (names, outputs, bounds, dry run) and
+        build its control step; None when refused (logged, ``_last_refusal``). Takes no
+        state and changes nothing the control thread uses."""
+        values = self._values
+        snapshot = StateSnapshot(self._state, message)
         try:
-            extract, safety = vet_model(model, self._state, self._outputs, self._values,
-                                        self.period)
-            self._trajectory.check(model)
+            extract, safety = vet_model(model, snapshot, self._outputs, values, self.period)
+            self._trajectory.check(model, snapshot.names())
         except (LfdError, ValueError) as err:
             self._last_refusal = str(err)
             self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
                                     f"{'previous one' if self.model else 'no model'}")
-            return False
+            return None
+        control = control_for(None, model, safety, control_settings(values, self.period))
+        position = snapshot.read(extract)
+        around = None if position is None else StateSample(position, time.monotonic())
+        return PreparedModel(model, extract, control, origin, values, around)
+
+    def _install(self, prepared: PreparedModel) -> None:
+        """(Control thread, between ticks.) ``prepared`` takes over: a reference swap, the
+        command history carried over for the same dimensions (zero first for others), the
+        run started from the current state at zero velocity (:meth:`ControlStep.begin`);
+        the markers and path go to the view worker."""
+        model, control = prepared.model, prepared.control
+        previous = self._control
         if self.model is not None and list(self.model.names_) != list(model.names_):
             self._publish_zero()  # other dimensions: stop the old ones first
-        control = control_for(self._control, model, safety,
-                              control_settings(self._values, self.period))
+        elif previous is not None:
+            control.history = previous.history  # the commands the robot still carries out
+        if prepared.values is not self._values:  # parameters changed meanwhile
+            reconfigure(control, self._values, self.period)
         self._outputs.bind(tuple(model.names_))
         self._trajectory.bind()
-        self.model, self._extract, self._control = model, extract, control
-        self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from {origin}")
-        self._markers.publish_static(model, control, self._sample)
-        if self.mode == "running":
-            sample = self._sample()
-            if sample is not None:
-                control.begin(sample, time.monotonic())
-                self._publish_preview(sample.position)
+        self.model, self._extract, self._control = model, prepared.extract, control
+        self.get_logger().info(f"model {type(model).__name__} {list(model.names_)} from "
+                               f"{prepared.origin}")
+        sample = self._sample() if self.mode == "running" else None
+        if sample is not None and prepared.begun:
+            control.last_tick = time.monotonic() - self.period  # its first tick is now
+        elif sample is not None:
+            control.begin(sample, time.monotonic())
         elif self.mode == "done":
             self.mode = "idle"
-        return True
-
-    @_guarded
-    def _on_model(self, msg: String) -> None:
-        topic = f"topic {self._values['model_topic']}"
-        try:
-            model = parse_model_json(msg.data, topic, self._max_model_bytes)
-        except LfdError as err:
-            self._last_refusal = str(err)
-            self.get_logger().error(f"rejected a model: {err}; keeping the "
-                                    f"{'previous one' if self.model else 'no model'}")
-            return
-        self._accept_model(model, topic)
+        self._submit_views(prepared.around, None if sample is None else sample.position)
 
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
@@ -401,14 +501,28 @@ class GeneratorNode(Node):
 
     def _tick(self) -> None:
         """One guarded control tick: whatever fails, zero is published and the cause
-        logged; the node keeps running."""
+        logged; the node keeps running. First a model the intake has made ready is
+        installed, and the intake given the state snapshot it asked for."""
         try:
+            self._serve_intake()
             self._control_tick()
         except Exception as err:  # the loop must survive anything
             self.failed_ticks += 1
             self.get_logger().error(f"control tick failed ({type(err).__name__}: {err}): "
                                     f"commanding zero", throttle_duration_sec=1.0)
             self._publish_zero()
+
+    def _serve_intake(self) -> None:
+        """Install a prepared model; hand the intake the newest state if it waits for it."""
+        intake = self._intake
+        if intake is None:
+            return
+        prepared = intake.take()
+        if prepared is not None:
+            self._install(prepared)
+        if intake.wants_state and self._state is not None:
+            self._state.poll()
+            intake.offer_state(self._state.message)
 
     def _control_tick(self) -> None:
         started = time.perf_counter()
@@ -489,20 +603,52 @@ class GeneratorNode(Node):
         self._trajectory.hold_once()  # once per hold: the controller then stays there
 
     def _publish_preview(self, state: FloatArray) -> None:
-        """``~/path`` and the markers' planned path from ``state``."""
-        if self.model is not None and draws_markers(self.model.names_):
-            goal = self._control and self._control.goal
-            positions = planned_path(self.model, state, self.period, goal)
-            self._path_publisher.publish(path_preview(
-                self.model, state, self.period, self._values["pose_frame"],
-                self.get_clock().now().to_msg(), goal=goal, positions=positions))
-            self._markers.update_path(positions, self.model.names_, goal)
+        """``~/path`` and the markers' planned path from ``state``, on the view worker."""
+        self._submit_views(None, state)
+
+    def _submit_views(self, around: StateSample | None, path_from: FloatArray | None) -> None:
+        """Hand the markers (of a model not drawn yet, around ``around``) and the planned
+        path from ``path_from`` (None: none) to the view worker, newest wins: a rollout of
+        a large model must not hold the control thread."""
+        model, control = self.model, self._control
+        if model is None or control is None or self._views is None:
+            return
+        goal = None if path_from is None else np.array(control.goal)
+        state = None if path_from is None else np.array(path_from)
+        stamp = self.get_clock().now().to_msg()
+        self._views.submit(functools.partial(self._draw_views, model, control, around,
+                                             state, goal, stamp))
+
+    def _draw_views(self, model: MotionModel, control: ControlStep,
+                    around: StateSample | None, state: FloatArray | None,
+                    goal: FloatArray | None, stamp: Any) -> None:
+        """(View worker.) The markers of ``model`` once, then ~/path and the planned path
+        from ``state`` towards ``goal``."""
+        if model is not self._drawn_model:
+            self._markers.publish_static(model, control, lambda: around)
+            self._drawn_model = model
+        if state is None or not draws_markers(model.names_):
+            return
+        positions = planned_path(model, state, self.period, goal)
+        self._path_publisher.publish(path_preview(
+            model, state, self.period, self._values["pose_frame"], stamp, goal=goal,
+            positions=positions))
+        self._markers.update_path(positions, model.names_, goal)
 
     def statistics(self) -> dict[str, float]:
         """Rate, tick times, delay and speed over the last 5 s (``TickStatistics.summary``)."""
         return self._statistics.summary()
 
     def _publish_diagnostics(self) -> None:
+        """(Timer, once a second.) Hand the statistics and the message to the diagnostics
+        worker: at 1 kHz their percentiles over 5000 ticks would take a period of the
+        control thread's."""
+        if self._reporter is not None:
+            self._reporter.submit(self._send_diagnostics)
+
+    def _send_diagnostics(self) -> None:
+        """(Diagnostics worker.) ``/diagnostics`` now. Reading the statistics while the
+        control thread adds to them is safe: each window is copied in one C call."""
         array = generator_diagnostics(
             self.get_fully_qualified_name(), self.statistics(), self.rate_hz, self.mode,
             self.hold_reason if self.watchdog_active else "", self.failed_ticks,

@@ -32,7 +32,7 @@ SPECS = (
          read_only=True),
     Spec("max_model_bytes", MAX_MODEL_BYTES, "largest model JSON taken from model_topic or "
          "model_file, bytes (a larger one is refused unread)",
-         check=in_range(1, 2**62)),
+         read_only=True, check=in_range(1, 2**62)),
     Spec("state_source", "joint_state", "joint_state | pose | tf", read_only=True,
          check=one_of(*STATE_SOURCES)),
     Spec("state_topic", "/joint_states", "JointState or PoseStamped topic of the robot state",

@@ -4,7 +4,8 @@ A model is refused (the previous one kept) when its dimension names are not in t
 the outputs cannot carry them, its goal is outside the workspace bounds, or its dry run
 (start and a few ticks on a copy, :func:`lfd_ros.control.model_check.dry_run`) fails.
 A model with the dimensions of the running one takes over its control step (hot swap:
-command history and last command carry on, within the acceleration limit).
+the command history carries on; the new run starts from zero velocity, so its first
+command is within one acceleration step of zero, not of the last command sent).
 """
 
 from __future__ import annotations
@@ -27,18 +28,49 @@ from lfd_ros.nodes.state_input import Extractor, StateInput
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["control_for", "reconfigure", "vet_goal", "vet_model"]
+__all__ = ["StateSnapshot", "control_for", "reconfigure", "vet_goal", "vet_model"]
 
 
-def vet_model(model: MotionModel, state: StateInput, outputs: CommandOutputs,
+class StateSnapshot:
+    """What :func:`vet_model` asks of the state, answered from one state ``message`` the
+    control thread took (None: none yet), never taking a new one: the state reader takes
+    from a subscription and belongs to the control thread, the model is vetted on the
+    intake's worker (:mod:`lfd_ros.nodes.model_intake`)."""
+
+    def __init__(self, state: StateInput, message: Any) -> None:
+        self._state, self._message = state, message
+
+    def names(self) -> tuple[str, ...] | None:
+        """Dimension names the state offers (None: no joint state yet)."""
+        if self._state.source != "joint_state":
+            return conv.POSE_NAMES
+        return None if self._message is None else tuple(self._message.name)
+
+    def extractor(self, names: tuple[str, ...]) -> Extractor:
+        """:meth:`StateInput.extractor` (builds a new one, takes nothing)."""
+        return self._state.extractor(names)
+
+    def read(self, extract: Extractor) -> FloatArray | None:
+        """The snapshot through ``extract``; None when there is none or it does not hold
+        the model's dimensions."""
+        if self._message is None and self._state.source != "tf":
+            return None
+        try:
+            return extract(self._message)
+        except LfdError:
+            return None
+
+
+def vet_model(model: MotionModel, state: StateInput | StateSnapshot, outputs: CommandOutputs,
               values: dict[str, Any], period: float) -> tuple[Extractor, SafetyFilter]:
     """Check ``model`` against the state, the outputs, the workspace and a dry run.
 
     Parameters
     ----------
     model : MotionModel
-    state : StateInput
-        Offers the state's dimension names and builds the state extractor.
+    state : StateInput or StateSnapshot
+        Offers the state's dimension names and builds the state extractor (a snapshot
+        off the control thread).
     outputs : CommandOutputs
     values : dict
         The generator's parameter values (the limits).
@@ -74,11 +106,12 @@ def vet_model(model: MotionModel, state: StateInput, outputs: CommandOutputs,
 def control_for(previous: ControlStep | None, model: MotionModel, safety: SafetyFilter,
                 settings: ControlSettings) -> ControlStep:
     """The control step for an accepted ``model``: ``previous`` taking it over when the
-    dimensions match (continuing from its last command), else a new one (the caller has
+    dimensions match (its command history kept; ``safety``'s last command is zero, so the
+    new run ramps up from zero, :meth:`ControlStep.begin`), else a new one (the caller has
     commanded the old dimensions zero)."""
     names = tuple(model.names_)
     if previous is not None and tuple(previous.model.names_) == names:
-        safety.reset(previous.safety.last_command)
+        safety.reset()
         previous.swap(model, safety)
         control = previous
     else:

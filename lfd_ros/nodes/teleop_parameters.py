@@ -138,7 +138,7 @@ SPECS = (
          "learner's ~/model); other model types are refused ('' = none)", read_only=True),
     Spec("max_model_bytes", MAX_MODEL_BYTES, "largest assistance model JSON taken from the "
          "topic or the file, bytes (a larger one is refused unread)",
-         check=in_range(1, 2**62)),
+         read_only=True, check=in_range(1, 2**62)),
     Spec("assistance_gain", 1.0, "assistance: g in [0, 1], the share of the learned help "
          "(0 = none; fade it as the user improves)", check=in_range(0.0, 1.0)),
     Spec("admittance_damping", [20.0], "assistance, velocity and position interfaces: the "
