@@ -203,12 +203,28 @@ def test_arm_unknown_actuation_delay_stays_stable_with_the_default_gain() -> Non
     assert_safe("arm", control, run)
 
 
+def rebound(control: ControlStep, run: ClosedLoopRun) -> float:
+    """How far a run moved away from the goal in total: the sum of the increases of
+    ‖x − x*‖ from tick to tick (m). The SEDS field makes ‖x − x*‖ decrease everywhere
+    (its certificate), so a follower without delay never moves away: any rebound is
+    overshoot."""
+    distances = np.linalg.norm(run.array("positions") - control.model.goal, axis=1)
+    return float(np.clip(np.diff(distances), 0.0, None).sum())
+
+
 def test_planar_prediction_prevents_the_overshoot_of_the_plain_law() -> None:
+    # Whether the plain law still reaches the goal after its overshoot depends on the fit
+    # (an L-BFGS-B result that differs from CPU to CPU): on some it does (in 4.2 s), on
+    # others it ends in the flat field. What every fit shows is the overshoot itself:
+    # about 30 mm of rebound on the plain law, 0.02 mm with prediction, for fits from
+    # several seeds.
     plain, plain_run = closed_loop("planar", actuation_delay=0.15, delay_compensation=False,
                                    duration=30.0)
     predicted, predicted_run = closed_loop("planar", actuation_delay=0.15, duration=30.0)
     assert converged(predicted, predicted_run, 5e-3)
-    assert not converged(plain, plain_run, 5e-3)  # overshoots into the flat field
+    start_distance = float(np.linalg.norm(PLANAR_START - predicted.model.goal))
+    assert rebound(predicted, predicted_run) < 0.01 * start_distance
+    assert rebound(predicted, predicted_run) <= 0.5 * rebound(plain, plain_run)
 
 
 @pytest.mark.parametrize("kind", ["arm", "planar"])
