@@ -1,179 +1,51 @@
 """Shared fixtures: ``ros`` (a RosHarness per test: own context, domain id and executor).
 
-Fits perturbed (``--perturb-fits SPEC`` or ``LFD_PERTURB_FITS=SPEC``): a check that no
-test depends on an optimiser's incidental result, which another CPU's BLAS changes. ``SPEC``
-is a comma-separated list of
-
-``seed=N``
-    every integer ``random_state`` that reaches :meth:`GaussianMixture.fit` (the EM and
-    k-means++ seeding that SEDS, GMR, the assistance model and the plain mixtures start
-    from, whatever passed it: a test, a model default, the pipeline's ``random_state``)
-    is shifted by ``N``;
-``maxiter=P``
-    the iteration limits of SEDS's L-BFGS-B and of EM change by ``P`` percent (rounded;
-    limits under 10, which tests use to force a non-converged fit, are kept);
-``jitter=E``
-    the samples every optimiser fits (SEDS's scaled positions and velocities, EM's
-    samples) are multiplied by ``1 + E·z``, ``z`` standard normal (fixed seed).
-
-BLAS threads are the third perturbation, from outside: ``OPENBLAS_NUM_THREADS=1`` against
-``2``. Only this pytest process is perturbed: fits in subprocesses (``lfd fit`` run as an
-executable) are not. The patches live here only; production code has no test hook.
+``--perturb-fits SPEC`` (or ``LFD_PERTURB_FITS=SPEC``) perturbs every model fit of the
+session, e.g. ``seed=1``, ``maxiter=-10``, ``jitter=1e-9`` (test/fit_perturbation.py): a
+check that no test depends on an optimiser's incidental result. Python subprocesses the
+tests start (``lfd fit``, the nodes) get the same perturbation through
+test/perturbed_subprocesses/sitecustomize.py on their PYTHONPATH. BLAS threads are
+perturbed from outside: ``OPENBLAS_NUM_THREADS=1`` against ``2``.
 """
 
 from __future__ import annotations
 
-import functools
 import os
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from pathlib import Path
 
-import numpy as np
 import pytest
+from fit_perturbation import PERTURB_ENV, FitPerturbation, PerturbationError, perturb_fits
 
 pytest_plugins = ["lfd_ros.nodes.pytest_plugin"]
 
-#: Environment variable read when ``--perturb-fits`` is not given.
-PERTURB_ENV = "LFD_PERTURB_FITS"
-#: Iteration limits below this are kept by ``maxiter=P``.
-SMALLEST_PERTURBED_LIMIT = 10
-
-
-@dataclass(frozen=True)
-class FitPerturbation:
-    """What ``--perturb-fits`` changes; the zero values change nothing.
-
-    Attributes
-    ----------
-    seed : int
-        Shift of every integer EM ``random_state``.
-    maxiter_percent : float
-        Change of the L-BFGS-B and EM iteration limits, percent.
-    jitter : float
-        Relative standard deviation of the noise on the fitted samples (unitless).
-    """
-
-    seed: int = 0
-    maxiter_percent: float = 0.0
-    jitter: float = 0.0
-
-    @classmethod
-    def parse(cls, spec: str) -> FitPerturbation:
-        """Parse ``"seed=1,maxiter=-10,jitter=1e-9"`` (any subset; "" = none).
-
-        Raises
-        ------
-        pytest.UsageError
-            An unknown key or a value that is not a number.
-        """
-        values: dict[str, Any] = {}
-        fields = {"seed": ("seed", int), "maxiter": ("maxiter_percent", float),
-                  "jitter": ("jitter", float)}
-        for item in filter(None, (part.strip() for part in spec.split(","))):
-            key, _, text = item.partition("=")
-            if key not in fields:
-                raise pytest.UsageError(f"--perturb-fits / {PERTURB_ENV}: unknown key {key!r} "
-                                        f"in {spec!r} (known: {', '.join(fields)})")
-            name, kind = fields[key]
-            try:
-                values[name] = kind(text)
-            except ValueError:
-                raise pytest.UsageError(f"--perturb-fits / {PERTURB_ENV}: {key} needs a "
-                                        f"{kind.__name__}, got {text!r}") from None
-        return cls(**values)
-
-    def __bool__(self) -> bool:
-        return bool(self.seed or self.maxiter_percent or self.jitter)
-
-    def limit(self, value: Any) -> Any:
-        """An iteration limit, changed by ``maxiter_percent`` (small limits, and values
-        that are not integers, which the model refuses, kept)."""
-        if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-                or value < SMALLEST_PERTURBED_LIMIT):
-            return value
-        return max(1, round(value * (1.0 + self.maxiter_percent / 100.0)))
-
-    def jittered(self, samples: np.ndarray, salt: int) -> np.ndarray:
-        """``samples`` times ``1 + jitter·z`` (same noise for the same shape and salt)."""
-        if not self.jitter:
-            return samples
-        rng = np.random.default_rng([samples.size, salt])
-        return samples * (1.0 + self.jitter * rng.standard_normal(samples.shape))
+#: Folder whose sitecustomize.py perturbs the fits of Python subprocesses.
+SUBPROCESS_SITE = Path(__file__).parent / "perturbed_subprocesses"
+_PERTURBATION = pytest.StashKey[FitPerturbation]()
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--perturb-fits", default=None, metavar="SPEC",
                      help="perturb model fits, e.g. 'seed=1,maxiter=-10,jitter=1e-9' "
-                          f"(default: ${PERTURB_ENV}; see test/conftest.py)")
+                          f"(default: ${PERTURB_ENV}; see test/fit_perturbation.py)")
 
 
 def pytest_configure(config: pytest.Config) -> None:
     spec = config.getoption("--perturb-fits")
     if spec is None:
         spec = os.environ.get(PERTURB_ENV, "")
-    perturbation = FitPerturbation.parse(spec)
+    try:
+        perturbation = FitPerturbation.parse(spec)
+    except PerturbationError as err:
+        raise pytest.UsageError(f"--perturb-fits: {err}") from None
     config.stash[_PERTURBATION] = perturbation
     if perturbation:
-        _perturb_fits(perturbation)
+        perturb_fits(perturbation)
+        os.environ[PERTURB_ENV] = spec
+        os.environ["PYTHONPATH"] = os.pathsep.join(
+            filter(None, [str(SUBPROCESS_SITE), os.environ.get("PYTHONPATH")]))
 
 
 def pytest_report_header(config: pytest.Config) -> str:
     perturbation = config.stash.get(_PERTURBATION, FitPerturbation())
     threads = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
     return f"fits perturbed: {perturbation or 'no'}; OPENBLAS_NUM_THREADS={threads}"
-
-
-_PERTURBATION = pytest.StashKey[FitPerturbation]()
-
-
-def _perturb_fits(perturbation: FitPerturbation) -> None:
-    """Patch GaussianMixture.fit, SEDS's L-BFGS-B call and SEDS's problem data for the
-    session (this process)."""
-    from lfd_ros.models import gmm, seds
-
-    original_fit: Callable[..., Any] = gmm.GaussianMixture.fit
-
-    @functools.wraps(original_fit)
-    def fit(self: gmm.GaussianMixture, x: Any) -> gmm.GaussianMixture:
-        seed, limit = self.random_state, self.max_iter
-        shifted = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
-        if shifted:
-            self.random_state = int(seed) + perturbation.seed
-        self.max_iter = perturbation.limit(limit)
-        try:
-            return original_fit(self, _jittered_samples(perturbation, x))
-        finally:  # the model's hyperparameters are the test's again (to_dict, repr)
-            self.random_state, self.max_iter = seed, limit
-
-    original_minimize = seds.minimize
-
-    @functools.wraps(original_minimize)
-    def minimize(*args: Any, options: dict[str, Any], **kwargs: Any) -> Any:
-        options = {**options, "maxiter": perturbation.limit(options["maxiter"])}
-        return original_minimize(*args, options=options, **kwargs)
-
-    original_problem = seds._Problem.__init__
-
-    @functools.wraps(original_problem)
-    def problem(self: Any, x: np.ndarray, v: np.ndarray, *args: Any, **kwargs: Any) -> None:
-        original_problem(self, perturbation.jittered(x, 2), perturbation.jittered(v, 3),
-                         *args, **kwargs)
-
-    gmm.GaussianMixture.fit = fit  # type: ignore[method-assign]
-    seds.minimize = minimize
-    seds._Problem.__init__ = problem  # type: ignore[method-assign]
-
-
-def _jittered_samples(perturbation: FitPerturbation, x: Any) -> Any:
-    """EM's samples jittered; input the mixture must refuse (not a finite (N, D) array of
-    numbers) is passed on unchanged, so that its error stays the mixture's own."""
-    if not perturbation.jitter:
-        return x
-    try:
-        samples = np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        return x
-    if samples.ndim != 2 or not np.isfinite(samples).all():
-        return x
-    return perturbation.jittered(samples, 1)
