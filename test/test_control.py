@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,19 +38,26 @@ PLANAR_LIMITS = {"max_velocity": [0.3], "max_acceleration": [1.0], "norm_groups"
 MARGIN = 0.25
 
 
+#: The planar SEDS of the bundled C strokes, fitted once (test/fixtures/README.md): a
+#: fresh fit stops at L-BFGS-B's iteration limit and so differs from CPU to CPU, and how
+#: fast the field crawls near the goal (which the closed loops' durations assume) differs
+#: with it.
+PLANAR_SEDS = Path(__file__).parent / "fixtures" / "planar_c_shape_seds.json"
+
+
 @cache
 def _fitted(kind: str) -> str:
-    if kind == "arm":
-        config = FitConfig(bags=("bags/arm_7dof",), joints=tuple(PANDA_ARM_JOINTS), model="dmp")
-    else:
-        config = FitConfig(bags=("bags/planar_c_shape",), topic="/stylus/point",
-                           dims=("x", "y"), model="seds", n_components=5)
+    if kind == "planar":
+        return PLANAR_SEDS.read_text()
+    # A DMP fit is linear least squares, no optimiser: one model on every machine up to
+    # rounding.
+    config = FitConfig(bags=("bags/arm_7dof",), joints=tuple(PANDA_ARM_JOINTS), model="dmp")
     return model_to_json(fit(config).model)
 
 
 def model(kind: str) -> MotionModel:
-    """A fresh copy of the arm DMP or the planar SEDS fitted on the bundled bags."""
-    return model_from_json(_fitted(kind))
+    """A fresh copy of the arm DMP fitted on the bundled bag or of the planar SEDS fixture."""
+    return model_from_json(_fitted(kind), str(PLANAR_SEDS) if kind == "planar" else kind)
 
 
 def controller(kind: str, **settings: Any) -> ControlStep:
@@ -213,11 +221,10 @@ def rebound(control: ControlStep, run: ClosedLoopRun) -> float:
 
 
 def test_planar_prediction_prevents_the_overshoot_of_the_plain_law() -> None:
-    # Whether the plain law still reaches the goal after its overshoot depends on the fit
-    # (an L-BFGS-B result that differs from CPU to CPU): on some it does (in 4.2 s), on
-    # others it ends in the flat field. What every fit shows is the overshoot itself:
-    # about 30 mm of rebound on the plain law, 0.02 mm with prediction, for fits from
-    # several seeds.
+    # Whether the plain law still reaches the goal after its overshoot depends on the
+    # model (on the fixture it does, in 4.2 s; on other fits it ends in the flat field).
+    # What every fit shows is the overshoot itself: about 30 mm of rebound on the plain
+    # law, 0.02 mm with prediction (fits from random_state 0 to 5).
     plain, plain_run = closed_loop("planar", actuation_delay=0.15, delay_compensation=False,
                                    duration=30.0)
     predicted, predicted_run = closed_loop("planar", actuation_delay=0.15, duration=30.0)
