@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,8 +49,16 @@ def arm_model_json(n_weights: int = 30) -> str:
     return model_to_json(result.model)
 
 
+#: The planar SEDS and GMR of the generator tests, fitted once (test/fixtures/README.md):
+#: a fresh fit differs from CPU to CPU, and with it how long the field takes to the goal
+#: (the tests run it in real time; the planned path covers 30 s).
+PLANAR_FIXTURES = Path(__file__).parent / "fixtures"
+
+
 @cache
 def planar_model_json(model: str = "dmp") -> str:
+    if model in ("seds", "gmr"):
+        return (PLANAR_FIXTURES / f"planar_c_shape_{model}_k4.json").read_text()
     result = fit(FitConfig(bags=("bags/planar_c_shape",), topic="/stylus/point",
                            dims=("x", "y"), model=model, n_weights=30, n_components=4,
                            preprocessing=Preprocessing(resample_hz=100.0)))
