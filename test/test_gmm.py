@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.stats import multivariate_normal
 
@@ -114,6 +114,7 @@ def test_em_recovers_a_known_mixture() -> None:
     d=st.integers(1, 3),
     init=st.sampled_from(["kmeans", "dbscan"]),
 )
+@example(seed=324, k=3, d=2, init="kmeans")  # the likelihood ends 7.2e-9 below its start
 def test_em_objective_never_decreases(seed: int, k: int, d: int, init: str) -> None:
     rng = np.random.default_rng(seed)
     n = 80
@@ -122,7 +123,12 @@ def test_em_objective_never_decreases(seed: int, k: int, d: int, init: str) -> N
     gmm = GaussianMixture(k, init=init, random_state=seed, max_iter=60, tol=0.0).fit(x)
     objective = np.array(gmm.objective_history_)
     assert np.all(np.diff(objective) >= -1e-10 * (1.0 + np.abs(objective[:-1])))
-    assert gmm.log_likelihood_history_[-1] >= gmm.log_likelihood_history_[0] - 1e-9
+    # EM raises the penalised objective, not the likelihood: the likelihood can give up to
+    # the penalty (ε / 2K) Σ_k tr(Σ_k⁻¹) ≥ 0 it started with, no more.
+    likelihood = np.array(gmm.log_likelihood_history_)
+    penalty = likelihood - objective
+    assert (penalty >= -1e-12).all()
+    assert likelihood[-1] >= likelihood[0] - penalty[0] - 1e-10 * (1.0 + abs(likelihood[0]))
     assert np.isfinite(gmm.score_samples(x)).all()
     assert np.isclose(gmm.priors_.sum(), 1.0)
     assert (np.linalg.eigvalsh(gmm.covariances_) > 0).all()
