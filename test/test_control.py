@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,19 +38,26 @@ PLANAR_LIMITS = {"max_velocity": [0.3], "max_acceleration": [1.0], "norm_groups"
 MARGIN = 0.25
 
 
+#: The planar SEDS of the bundled C strokes, fitted once (test/fixtures/README.md): a
+#: fresh fit stops at L-BFGS-B's iteration limit and so differs from CPU to CPU, and how
+#: fast the field crawls near the goal (which the closed loops' durations assume) differs
+#: with it.
+PLANAR_SEDS = Path(__file__).parent / "fixtures" / "planar_c_shape_seds.json"
+
+
 @cache
 def _fitted(kind: str) -> str:
-    if kind == "arm":
-        config = FitConfig(bags=("bags/arm_7dof",), joints=tuple(PANDA_ARM_JOINTS), model="dmp")
-    else:
-        config = FitConfig(bags=("bags/planar_c_shape",), topic="/stylus/point",
-                           dims=("x", "y"), model="seds", n_components=5)
+    if kind == "planar":
+        return PLANAR_SEDS.read_text()
+    # A DMP fit is linear least squares, no optimiser: one model on every machine up to
+    # rounding.
+    config = FitConfig(bags=("bags/arm_7dof",), joints=tuple(PANDA_ARM_JOINTS), model="dmp")
     return model_to_json(fit(config).model)
 
 
 def model(kind: str) -> MotionModel:
-    """A fresh copy of the arm DMP or the planar SEDS fitted on the bundled bags."""
-    return model_from_json(_fitted(kind))
+    """A fresh copy of the arm DMP fitted on the bundled bag or of the planar SEDS fixture."""
+    return model_from_json(_fitted(kind), str(PLANAR_SEDS) if kind == "planar" else kind)
 
 
 def controller(kind: str, **settings: Any) -> ControlStep:
@@ -194,12 +202,27 @@ def test_arm_unknown_actuation_delay_stays_stable_with_the_default_gain() -> Non
     assert_safe("arm", control, run)
 
 
+def rebound(control: ControlStep, run: ClosedLoopRun) -> float:
+    """How far a run moved away from the goal in total: the sum of the increases of
+    ‖x − x*‖ from tick to tick (m). The SEDS field makes ‖x − x*‖ decrease everywhere
+    (its certificate), so a follower without delay never moves away: any rebound is
+    overshoot."""
+    distances = np.linalg.norm(run.array("positions") - control.model.goal, axis=1)
+    return float(np.clip(np.diff(distances), 0.0, None).sum())
+
+
 def test_planar_prediction_prevents_the_overshoot_of_the_plain_law() -> None:
+    # Whether the plain law still reaches the goal after its overshoot depends on the
+    # model (on the fixture it does, in 4.2 s; on other fits it ends in the flat field).
+    # What every fit shows is the overshoot itself: about 30 mm of rebound on the plain
+    # law, 0.02 mm with prediction (fits from random_state 0 to 5).
     plain, plain_run = closed_loop("planar", actuation_delay=0.15, delay_compensation=False,
                                    duration=30.0)
     predicted, predicted_run = closed_loop("planar", actuation_delay=0.15, duration=30.0)
     assert converged(predicted, predicted_run, 5e-3)
-    assert not converged(plain, plain_run, 5e-3)  # overshoots into the flat field
+    start_distance = float(np.linalg.norm(PLANAR_START - predicted.model.goal))
+    assert rebound(predicted, predicted_run) < 0.01 * start_distance
+    assert rebound(predicted, predicted_run) <= 0.5 * rebound(plain, plain_run)
 
 
 @pytest.mark.parametrize("kind", ["arm", "planar"])
