@@ -2,7 +2,9 @@
 ``lfd generate-bags``, ``lfd demo``.
 
 Bad input prints one line ``lfd: error: …`` naming the file, topic or parameter, and
-exits with status 2; no traceback.
+exits with status 2; no traceback. A bag read only in part (cut off while being written:
+:class:`lfd_ros.data.bags.TruncatedBagWarning`) prints ``lfd: warning: …`` saying what
+was recovered, and the command goes on with it.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -381,12 +384,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_SHOWN: set[str] = set()
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str,
+                  lineno: int, file: object = None, line: str | None = None) -> None:
+    """``warnings.showwarning`` of the CLI: a truncated bag as one ``lfd: warning:`` line."""
+    if issubclass(category, bags.TruncatedBagWarning):
+        if str(message) not in _SHOWN:  # each bag is opened more than once
+            _SHOWN.add(str(message))
+            print(f"lfd: warning: {message}", file=sys.stderr)
+    else:
+        warnings._showwarning_orig(message, category, filename, lineno,  # type: ignore[attr-defined]
+                                   file, line)  # type: ignore[arg-type]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``lfd``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.run(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", bags.TruncatedBagWarning)
+            warnings.showwarning = _show_warning
+            return int(args.run(args))
     except (LfdError, ValueError) as err:
         print(f"lfd: error: {err}", file=sys.stderr)
         return 2

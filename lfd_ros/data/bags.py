@@ -16,6 +16,11 @@ ROS 1 ``.bag`` files. Message types read as demonstrations:
 ========================================  ===============================================
 
 Sample times are header stamps, or the bag's receive time where a stamp is zero.
+
+An mcap bag cut off while being written (SIGKILL, power loss: no summary, no footer, no
+``metadata.yaml``, e.g. left in a recorder's ``.writing/`` folder) is read up to its last
+complete chunk (:mod:`lfd_ros.data.mcap_recovery`), with a :class:`TruncatedBagWarning`
+saying how many messages on which topics were recovered and what was lost.
 Written bags are rosbag2 (metadata version 9, Jazzy; mcap with zstd chunks by default,
 or sqlite3) or ROS 1, serialised with the ``Stores.ROS2_JAZZY`` / ``ROS1_NOETIC`` typestores.
 """
@@ -23,9 +28,12 @@ or sqlite3) or ROS 1, serialised with the ``Stores.ROS2_JAZZY`` / ``ROS1_NOETIC`
 from __future__ import annotations
 
 import dataclasses
+import os
 import shutil
 import sqlite3
 import struct
+import tempfile
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -48,6 +56,9 @@ from rosbags.typesys import Stores, TypesysError, get_typestore
 from lfd_ros.data import conversions as conv
 from lfd_ros.data import quaternion
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, Source
+from lfd_ros.data.mcap_recovery import RecoveredMcap, TruncatedBagWarning, recover_mcap
+
+__all__ = ["TruncatedBagWarning"]  # re-exported: what readers of cut-off bags warn
 from lfd_ros.data.preprocessing import clean_samples
 from lfd_ros.data.segmentation import split_on_gaps, split_on_markers
 from lfd_ros.data.tf_tree import TransformSeries, TransformTree
@@ -141,7 +152,12 @@ def open_bag(path: PathLike) -> Iterator[AnyReader]:
         reader = AnyReader([path], default_typestore=_ROS2_TYPESTORE)
         reader.open()
     except BAG_READ_ERRORS as err:
-        raise BagError(f"{path}: cannot open the bag, it is truncated or corrupt ({err})") from err
+        repaired = _recovered_copy(path, err)
+        if repaired is None:
+            raise BagError(
+                f"{path}: cannot open the bag, it is truncated or corrupt ({err})") from err
+        reader = AnyReader([repaired], default_typestore=_ROS2_TYPESTORE)
+        reader.open()
     try:
         yield reader
     except LfdError:
@@ -150,6 +166,75 @@ def open_bag(path: PathLike) -> Iterator[AnyReader]:
         raise BagError(f"{path}: cannot read the bag, it is truncated or corrupt ({err})") from err
     finally:
         reader.close()
+
+
+#: Recovered copies of cut-off bags, by (path, size, mtime): made once per process.
+_RECOVERED: dict[tuple[str, int, int], tuple[tempfile.TemporaryDirectory[str], Path, str]] = {}
+
+
+def _mcap_file(path: Path) -> Path | None:
+    """The .mcap file of a bag (the file itself, or the one .mcap in a bag folder)."""
+    if path.is_file():
+        return path if path.suffix == ".mcap" else None
+    files = sorted(path.glob("*.mcap"))
+    return files[0] if len(files) == 1 else None
+
+
+def _recovered_copy(path: Path, error: BaseException) -> Path | None:
+    """A rosbag2 copy of the complete chunks of an mcap bag rosbags cannot open (warning
+    :class:`TruncatedBagWarning`), or None when ``path`` is no mcap file.
+
+    Raises
+    ------
+    BagError
+        The bag was cut off before its first complete chunk: nothing to read.
+    """
+    mcap = _mcap_file(path)
+    if mcap is None:
+        return None
+    status = mcap.stat()
+    key = (str(mcap.resolve()), status.st_size, status.st_mtime_ns)
+    if key not in _RECOVERED:
+        try:
+            recovered = recover_mcap(mcap)
+        except (OSError, ValueError):
+            return None
+        if not recovered.messages:
+            raise BagError(f"{path}: the bag was cut off before its first complete chunk "
+                           f"({recovered.summary()}); nothing to read (opening it: {error})")
+        folder = tempfile.TemporaryDirectory(prefix="lfd_recovered_")
+        repaired = Path(folder.name) / mcap.stem
+        _write_recovered(recovered, repaired)
+        _RECOVERED[key] = (folder, repaired, recovered.summary())
+    _, repaired, summary = _RECOVERED[key]
+    warnings.warn(f"{path}: truncated bag (cut off while being written, or damaged; rosbags "
+                  f"could not open it: {error}): {summary}", TruncatedBagWarning, stacklevel=4)
+    return repaired
+
+
+def _write_recovered(recovered: RecoveredMcap, path: Path) -> None:
+    """The recovered messages as a complete rosbag2 mcap bag at ``path``."""
+    writer = Ros2Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    try:
+        connections = {}
+        for channel in recovered.channels.values():
+            if not any(m.channel_id == channel.id for m in recovered.messages):
+                continue
+            schema = recovered.schemas.get(channel.schema_id)
+            msgtype = schema.name if schema is not None else ""
+            if msgtype in _ROS2_TYPESTORE.types:
+                connections[channel.id] = writer.add_connection(
+                    channel.topic, msgtype, typestore=_ROS2_TYPESTORE)
+            elif schema is not None and schema.encoding == "ros2msg":
+                connections[channel.id] = writer.add_connection(
+                    channel.topic, msgtype, msgdef=schema.data.decode(), rihs01="")
+        for message in recovered.messages:
+            connection = connections.get(message.channel_id)
+            if connection is not None:
+                writer.write(connection, message.log_time, message.data)
+    finally:
+        writer.close()
 
 
 # --------------------------------------------------------------------------- inspecting
@@ -649,3 +734,15 @@ class BagWriter:
         else:
             data = self.typestore.serialize_cdr(msg, msgtype)
         self._writer.write(connection, round(seconds * 1e9), data)
+
+    def flush(self) -> None:
+        """Write the messages so far to the disk (mcap: close the pending chunk, flush and
+        fsync the file): a bag cut off later (SIGKILL, power loss) still holds them, readable
+        up to its last complete chunk. Other storages: nothing (they are written at close)."""
+        storage = getattr(self._writer, "storage", None)
+        if self.storage != "mcap" or not isinstance(storage, storage_mcap.McapWriter):
+            return
+        if storage.chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
