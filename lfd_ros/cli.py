@@ -403,6 +403,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``lfd``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _SHOWN.clear()
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("default", bags.TruncatedBagWarning)

@@ -721,19 +721,29 @@ class BagWriter:
     ) -> None:
         self._writer.close()
 
-    def write(self, topic: str, msgtype: str, msg: Any, seconds: float) -> None:
-        """Serialise ``msg`` (a message of this bag's typestore) and record it at ``seconds``."""
+    def _connection(self, topic: str, msgtype: str) -> Any:
         connection = self._connections.get(topic)
         if connection is None:
             connection = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
             self._connections[topic] = connection
         elif connection.msgtype != msgtype:
             raise ValueError(f"topic {topic} was added as {connection.msgtype}, not {msgtype}")
+        return connection
+
+    def write(self, topic: str, msgtype: str, msg: Any, seconds: float) -> None:
+        """Serialise ``msg`` (a message of this bag's typestore) and record it at ``seconds``."""
+        connection = self._connection(topic, msgtype)
         if self.storage == "ros1":
             data = self.typestore.serialize_ros1(msg, msgtype)
         else:
             data = self.typestore.serialize_cdr(msg, msgtype)
         self._writer.write(connection, round(seconds * 1e9), data)
+
+    def write_serialized(self, topic: str, msgtype: str, data: bytes,
+                         nanoseconds: int) -> None:
+        """Record ``data``, a message already serialised for this bag (CDR for rosbag2, as
+        a ROS 2 subscription receives it), at ``nanoseconds`` (bag time, ns)."""
+        self._writer.write(self._connection(topic, msgtype), int(nanoseconds), data)
 
     def flush(self) -> None:
         """Write the messages so far to the disk (mcap: close the pending chunk, flush and

@@ -27,7 +27,10 @@ by name; pose: ``PoseStamped``), optionally ``contact_wrench_topic``
 Services (``std_srvs/Trigger``): ``~/enable`` / ``~/disable`` (a dead-man: disabled, the
 slave holds and the force is zero), ``~/stop`` (disable and command zero at once),
 ``~/record/start`` / ``~/record/stop`` (:mod:`lfd_ros.nodes.teleop_recorder`: one mcap
-bag per demonstration under ``record_directory``, its path in the response).
+bag per demonstration under ``record_directory``, its path in the response; every state
+message published while recording is in it, through the recorder's own reliable
+subscriptions on its own thread; the bag is streamed to the disk and finished on a stop,
+Ctrl-C or SIGTERM, with a log line naming it and its per-topic counts).
 
 ``mode: assistance`` (joint space; :class:`lfd_ros.control.assistance_control.
 AssistanceControl`): the slave alone gives the learned assistance to the user holding it,
@@ -99,7 +102,7 @@ from lfd_ros.nodes.teleop_parameters import (
     settings_from,
     validate,
 )
-from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder
+from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder, RecordedTopic
 
 FloatArray = NDArray[np.float64]
 
@@ -147,7 +150,6 @@ class TeleopMappingNode(Node):
         self._wrench: FloatArray | None = None
         self._wrench_received_at = -math.inf
         self._slave_arrival = time.time()  # wall-clock arrival of the newest slave state
-        self.recorder = DemonstrationRecorder()
         self.master: JointStateInput | PoseInput
         self.slave: JointStateInput | PoseInput
         state_type: Any
@@ -168,6 +170,7 @@ class TeleopMappingNode(Node):
         if values["contact_wrench_topic"]:
             self.create_subscription(WrenchStamped, values["contact_wrench_topic"],
                                      self._on_wrench, STATE_QOS)
+        self.recorder = self._make_recorder(state_type)
         self._command = self.create_publisher(command_type, values["command_topic"],
                                               COMMAND_QOS)
         self._feedback = self.create_publisher(feedback_type, feedback_topic, COMMAND_QOS)
@@ -186,6 +189,19 @@ class TeleopMappingNode(Node):
         self._channel_topics = (f"{self.get_fully_qualified_name()}/reference",
                                 f"{self.get_fully_qualified_name()}/slave_force")
         self._timer: Any = self.create_timer(self.period, self._tick)
+
+    def _make_recorder(self, state_type: Any) -> DemonstrationRecorder:
+        """The recorder, subscribed to the state topics (and the contact wrench) itself."""
+        state_name = ("geometry_msgs/msg/PoseStamped" if state_type is PoseStamped
+                      else conv.JOINT_STATE)
+        topics = [RecordedTopic(self.resolve_topic_name(self._topics[name]), state_type,
+                                state_name)
+                  for name in ("master_state_topic", "slave_state_topic")]
+        if self._topics["contact_wrench_topic"]:
+            topics.append(RecordedTopic(
+                self.resolve_topic_name(self._topics["contact_wrench_topic"]), WrenchStamped,
+                "geometry_msgs/msg/WrenchStamped"))
+        return DemonstrationRecorder(self, topics)
 
     def detach_control_timer(self) -> Callable[[], None]:
         """Remove the control timer and return the tick, for a
@@ -267,32 +283,17 @@ class TeleopMappingNode(Node):
 
     def _on_master(self, msg: Any) -> None:
         self.master.take(msg)
-        self._record_state(self._topics["master_state_topic"], msg)
 
-    def _on_slave(self, msg: Any) -> None:
+    def _on_slave(self, msg: Any, info: Any) -> None:
         self.slave.take(msg)
-        self._slave_arrival = time.time()
-        self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
+        # Its DDS reception time (wall clock): the recorder stamps the recorded slave state
+        # with the same, so the recorded channels pair with it exactly.
+        self._slave_arrival = int(info["received_timestamp"]) * 1e-9
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         force, torque = msg.wrench.force, msg.wrench.torque
         self._wrench = np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
         self._wrench_received_at = time.monotonic()
-        if self.recorder.recording:
-            self.recorder.wrench(self._topics["contact_wrench_topic"], time.time(),
-                                 msg.header.frame_id, self._wrench[:3], self._wrench[3:])
-
-    def _record_state(self, topic: str, msg: Any, arrival: float | None = None) -> None:
-        if not self.recorder.recording:
-            return
-        stamp = time.time() if arrival is None else arrival
-        if isinstance(msg, PoseStamped):
-            self.recorder.pose(topic, stamp, msg.header.frame_id,
-                               conv.pose_to_array(msg.pose))
-            return
-        velocity = msg.velocity if len(msg.velocity) == len(msg.name) else None
-        effort = msg.effort if len(msg.effort) == len(msg.name) else None
-        self.recorder.joint_state(topic, stamp, msg.name, msg.position, velocity, effort)
 
     # ----------------------------------------------------------------- services
 
@@ -335,7 +336,8 @@ class TeleopMappingNode(Node):
         except RuntimeError as err:
             response.success, response.message = False, str(err)
             return response
-        self.get_logger().info(f"recording stopped: writing {count} samples to {path}")
+        self.get_logger().info(f"recording stopped: finishing {path} ({count} messages so "
+                               "far)")
         response.success, response.message = True, str(path)
         return response
 
@@ -355,8 +357,17 @@ class TeleopMappingNode(Node):
             self.get_logger().warning(f"zero not acknowledged on {', '.join(missing)}")
         if self.recorder.recording:
             path, _ = self.recorder.stop()
-            self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT)
-            self.get_logger().info(f"recording written to {path}")
+            self.get_logger().info(f"recording stopped by the shutdown: finishing {path}")
+        if not self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT):  # stopped, still writing
+            self.get_logger().error(
+                f"recording {self.recorder.path} not finished in {RECORDING_WRITE_TIMEOUT} s; "
+                "what was written so far is in its .writing/ folder")
+
+    def destroy_node(self) -> None:
+        """Finish the recording, stop the recorder's thread and node, then destroy this
+        node."""
+        self.recorder.close(timeout=RECORDING_WRITE_TIMEOUT)
+        super().destroy_node()
 
     def _slave_measurement(self) -> FloatArray | None:
         """The slave's newest position (joints) or pose, for holding it."""

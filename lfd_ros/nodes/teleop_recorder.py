@@ -1,42 +1,107 @@
-"""Recording tele-cooperative demonstrations into rosbag2 (mcap) bags, without holding up
-the control tick.
+"""Recording tele-cooperative demonstrations into rosbag2 (mcap) bags without losing a
+message and without holding up the control tick.
 
-While a recording runs, the node hands each sample over as plain numbers
-(:meth:`DemonstrationRecorder.joint_state`, :meth:`~DemonstrationRecorder.pose`,
-:meth:`~DemonstrationRecorder.effort`, :meth:`~DemonstrationRecorder.wrench`: one list
-append each); :meth:`~DemonstrationRecorder.
-stop` passes the buffer to a worker thread, which serialises it with
-:class:`lfd_ros.data.bags.BagWriter` into ``<record_directory>/.writing/<name>`` and then
-renames the finished bag to ``<record_directory>/<name>``: a bag at the returned path is
-complete (its ``metadata.yaml`` written) or not there yet.
+The recorder has a node of its own (``<node>_recorder``), spun by its own executor on its
+own thread, never by the thread of the control tick. It subscribes to the recorded state
+topics (the master and slave states, the contact wrench) reliably with ``KEEP_ALL``
+history, as raw CDR bytes — no Python message is built —, so every message the publishers
+send while recording reaches the bag, unlike the control loop's depth-1 subscriptions,
+which keep only the newest. A topic whose publisher is best effort (which a reliable
+subscription does not match) is subscribed best effort, with a warning. The node's own
+outputs (``~/reference``, ``~/slave_force``, the master effort / wrench command) are handed
+over by the tick as plain numbers (:meth:`DemonstrationRecorder.joint_state`,
+:meth:`~DemonstrationRecorder.pose`, :meth:`~DemonstrationRecorder.effort`,
+:meth:`~DemonstrationRecorder.wrench`: one queue append each).
+
+Everything goes to a :class:`lfd_ros.nodes.bag_stream.BagStream`, which writes it as it
+comes into ``<record_directory>/.writing/<name>`` (a chunk to the disk every 0.25 s) and at
+the end renames the finished bag to ``<record_directory>/<name>``: a bag at the returned
+path is complete (summary, footer, ``metadata.yaml``) or not there yet; one cut off by a
+SIGKILL stays in ``.writing/`` and is read up to its last chunk
+(:mod:`lfd_ros.data.mcap_recovery`).
+
+The recording window: a state message belongs to the recording when it was published
+between :meth:`~DemonstrationRecorder.start` and :meth:`~DemonstrationRecorder.stop` (its
+DDS source timestamp; its arrival time when the publisher's clock is more than
+:data:`CLOCK_TOLERANCE` off ours, e.g. another host's). After the stop the recorder waits
+for the messages still in flight: until each topic has delivered one published after the
+stop, at most :data:`DRAIN_TIMEOUT` s.
 
 Each bag holds one demonstration, marked like the bundled bags: ``/demonstration_active``
-(``std_msgs/Bool``) True at the start and False at the stop. Every sample is stamped, in
-its header and as its bag time, with its arrival time on the node's wall clock (the clock
-of the markers), so ``read_demonstrations(path, topic, split="marker",
+(``std_msgs/Bool``) True at the start and False at the stop. Every state message is
+stamped, in its header and as its bag time, with its arrival time on this host's wall
+clock (the clock of the markers), so ``read_demonstrations(path, topic, split="marker",
 marker_topic="/demonstration_active")`` and ``lfd fit`` cut it whatever clock the robots
 stamp with.
 """
 
 from __future__ import annotations
 
-import contextlib
+import struct
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from lfd_ros.data import bags
 from lfd_ros.data import conversions as conv
+from lfd_ros.nodes.bag_stream import BagStream
 
-__all__ = ["MARKER_TOPIC", "WRENCH_STAMPED", "DemonstrationRecorder"]
+__all__ = ["CLOCK_TOLERANCE", "DRAIN_TIMEOUT", "MARKER_TOPIC", "WRENCH_STAMPED",
+           "DemonstrationRecorder", "RecordedTopic"]
 
 MARKER_TOPIC = "/demonstration_active"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+#: s a publisher's clock may differ from ours for its source timestamps to be used.
+CLOCK_TOLERANCE = 0.5
+#: s the stop waits at most for the messages published before it.
+DRAIN_TIMEOUT = 1.0
+
+#: Every message, reliably (the state topics' recorder subscriptions).
+RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: For a best-effort publisher, which a reliable subscription does not match.
+RECORD_BEST_EFFORT_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                    reliability=ReliabilityPolicy.BEST_EFFORT,
+                                    durability=DurabilityPolicy.VOLATILE)
+
+
+@dataclass(frozen=True)
+class RecordedTopic:
+    """A state topic the recorder subscribes to: its resolved name, its rclpy message
+    class and its type name (``sensor_msgs/msg/JointState``); the message starts with a
+    ``std_msgs/Header``."""
+
+    name: str
+    message_class: Any
+    msgtype: str
+
+
+@dataclass
+class _Window:
+    """One recording: its stream, its times (ns, wall clock) and the topics heard."""
+
+    stream: BagStream
+    start_ns: int
+    stop_ns: int | None = None
+    open: bool = True
+    heard: set[str] = field(default_factory=set)
+    after_stop: set[str] = field(default_factory=set)
+
+
+def _restamped(data: bytes, nanoseconds: int) -> bytes:
+    """CDR bytes of a message starting with a ``std_msgs/Header``, its stamp set to
+    ``nanoseconds`` (the stamp's ``sec``, ``nanosec`` follow the 4-byte encapsulation)."""
+    order = "<" if data[1] & 1 else ">"
+    seconds, rest = divmod(nanoseconds, 1_000_000_000)
+    return data[:4] + struct.pack(order + "iI", seconds, rest) + data[12:]
 
 
 def _wrench_stamped(types: Any, seconds: float, frame_id: str, force: ArrayLike,
@@ -52,30 +117,116 @@ def _wrench_stamped(types: Any, seconds: float, frame_id: str, force: ArrayLike,
 class DemonstrationRecorder:
     """One recording at a time; see the module docstring.
 
+    Parameters
+    ----------
+    parent : Node
+        The node recording (its context, name and namespace, its logger).
+    topics : sequence of RecordedTopic
+        The state topics recorded whole (resolved names).
+
     Attributes
     ----------
     path : Path or None
         The bag of the current (or last) recording.
     error : str
         Why the last bag could not be written ("" when it was).
+    last_counts : dict
+        Messages per topic in the last bag written.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, parent: Node, topics: Sequence[RecordedTopic]) -> None:
         self.path: Path | None = None
         self.error = ""
-        self._samples: list[tuple[str, str, float, tuple[Any, ...]]] | None = None
-        self._started_at = 0.0
-        self._worker: threading.Thread | None = None
+        self.last_counts: dict[str, int] = {}
+        self._logger = parent.get_logger()
+        self._topics = list(topics)
+        self._window: _Window | None = None
+        self._stream: BagStream | None = None
+        self._lock = threading.Lock()
+        self._closing = threading.Event()
+        self.node = Node(f"{parent.get_name()}_recorder", namespace=parent.get_namespace(),
+                         context=parent.context, use_global_arguments=False,
+                         start_parameter_services=False)
+        self._subscriptions: dict[str, tuple[Any, bool]] = {}
+        for topic in self._topics:
+            self._subscribe(topic, reliable=True)
+        self._executor = SingleThreadedExecutor(context=parent.context)
+        self._executor.add_node(self.node)
+        self._spinner = threading.Thread(target=self._spin, name="teleop_recorder",
+                                         daemon=True)
+        self._spinner.start()
+
+    # ----------------------------------------------------------------- state
 
     @property
     def recording(self) -> bool:
         """A recording is running."""
-        return self._samples is not None
+        window = self._window
+        return window is not None and window.stop_ns is None
 
     @property
     def writing(self) -> bool:
         """The last recording's bag is still being written."""
-        return self._worker is not None and self._worker.is_alive()
+        return self._stream is not None and self._stream.writing
+
+    # ----------------------------------------------------------------- subscriptions
+
+    def _spin(self) -> None:
+        while not self._closing.is_set() and self.node.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.1)
+            except Exception as err:  # a context shut down under it, or a bad message
+                if self._closing.is_set() or not self.node.context.ok():
+                    return
+                self._logger.error(f"recorder: {type(err).__name__}: {err}",
+                                   throttle_duration_sec=1.0)
+
+    def _subscribe(self, topic: RecordedTopic, reliable: bool) -> None:
+        previous = self._subscriptions.pop(topic.name, None)
+        if previous is not None:
+            self.node.destroy_subscription(previous[0])
+
+        def receive(data: bytes, info: Any) -> None:
+            self._on_message(topic, data, info)
+
+        subscription = self.node.create_subscription(
+            topic.message_class, topic.name, receive,
+            RECORD_QOS if reliable else RECORD_BEST_EFFORT_QOS, raw=True)
+        self._subscriptions[topic.name] = (subscription, reliable)
+
+    def _match_publishers(self) -> None:
+        """Best-effort publishers are not matched by a reliable subscription: such a topic
+        is subscribed best effort (warning: the network may then drop messages)."""
+        for topic in self._topics:
+            infos = self.node.get_publishers_info_by_topic(topic.name)
+            best_effort = any(info.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                              for info in infos)
+            if best_effort == self._subscriptions[topic.name][1]:
+                self._logger.warning(
+                    f"recording {topic.name}: a publisher is best effort; subscribed best "
+                    "effort (messages the network drops are not recorded)" if best_effort
+                    else f"recording {topic.name}: its publishers are reliable again")
+                self._subscribe(topic, reliable=not best_effort)
+
+    def _on_message(self, topic: RecordedTopic, data: bytes, info: Any) -> None:
+        """A state message (recorder thread): into the bag when published in the window."""
+        window = self._window
+        if window is None:
+            return
+        received = int(info["received_timestamp"])
+        source = int(info["source_timestamp"])
+        published = source if abs(received - source) < CLOCK_TOLERANCE * 1e9 else received
+        with self._lock:
+            if not window.open or published < window.start_ns:
+                return
+            if window.stop_ns is not None and published > window.stop_ns:
+                window.after_stop.add(topic.name)
+                return
+            window.heard.add(topic.name)
+            window.stream.put_serialized(topic.name, topic.msgtype, received,
+                                         _restamped(bytes(data), received))
+
+    # ----------------------------------------------------------------- recording
 
     def start(self, directory: str | Path, name: str | None = None) -> Path:
         """Begin a recording into ``directory`` (created); returns the bag's path.
@@ -95,100 +246,124 @@ class DemonstrationRecorder:
         stem = name or time.strftime("teleop_%Y%m%d_%H%M%S", time.localtime(now)) \
             + f"_{int(now * 1000) % 1000:03d}"
         path = folder / stem
-        if path.exists():
+        if path.exists() or (folder / ".writing" / stem).exists():
             raise FileExistsError(f"{path} exists")
-        self.path, self.error = path, ""
-        self._started_at = now
-        self._samples = []
+        self._match_publishers()
+        stream = BagStream(path, self._written)
+        start_ns = time.time_ns()
+        stream.put_message(MARKER_TOPIC, conv.BOOL, start_ns * 1e-9,
+                           lambda types: conv.make_bool(types, True))
+        self.path, self.error, self._stream = path, "", stream
+        self._window = _Window(stream, start_ns)
         return path
 
-    def joint_state(self, topic: str, seconds: float, names: Sequence[str],
-                    positions: ArrayLike, velocities: ArrayLike | None = None,
-                    efforts: ArrayLike | None = None) -> None:
-        """Buffer a ``sensor_msgs/JointState`` (ignored when not recording)."""
-        samples = self._samples
-        if samples is not None:
-            samples.append(("joint_state", topic, seconds, (
-                tuple(names), np.array(positions, dtype=np.float64),
-                None if velocities is None else np.array(velocities, dtype=np.float64),
-                None if efforts is None else np.array(efforts, dtype=np.float64))))
-
-    def pose(self, topic: str, seconds: float, frame_id: str, pose: ArrayLike) -> None:
-        """Buffer a ``geometry_msgs/PoseStamped`` (x y z qx qy qz qw)."""
-        samples = self._samples
-        if samples is not None:
-            samples.append(("pose", topic, seconds,
-                            (frame_id, np.array(pose, dtype=np.float64))))
-
-    def effort(self, topic: str, seconds: float, values: ArrayLike) -> None:
-        """Buffer a ``std_msgs/Float64MultiArray`` (the coupling force on the master)."""
-        samples = self._samples
-        if samples is not None:
-            samples.append(("effort", topic, seconds, (np.array(values, dtype=np.float64),)))
-
-    def wrench(self, topic: str, seconds: float, frame_id: str, force: ArrayLike,
-               torque: ArrayLike) -> None:
-        """Buffer a ``geometry_msgs/WrenchStamped`` (the slave's contact)."""
-        samples = self._samples
-        if samples is not None:
-            samples.append(("wrench", topic, seconds, (
-                frame_id, np.array(force, dtype=np.float64),
-                np.array(torque, dtype=np.float64))))
-
     def stop(self) -> tuple[Path, int]:
-        """End the recording: the bag is written by a worker thread (:attr:`writing`).
+        """End the recording: the bag is finished by the writer thread (:attr:`writing`)
+        once the messages published before now have arrived.
 
         Returns
         -------
         tuple
-            The bag's path and the number of samples in it.
+            The bag's path and the number of messages handed over so far.
 
         Raises
         ------
         RuntimeError
             No recording is running.
         """
-        samples, self._samples = self._samples, None
-        if samples is None or self.path is None:
+        window = self._window
+        if window is None or window.stop_ns is not None or self.path is None:
             raise RuntimeError("not recording")
-        stopped_at = time.time()
-        self._worker = threading.Thread(
-            target=self._write, args=(self.path, samples, self._started_at, stopped_at),
-            name="teleop_recorder", daemon=True)
-        self._worker.start()
-        return self.path, len(samples)
+        with self._lock:
+            window.stop_ns = time.time_ns()
+        window.stream.close(lambda: self._drain(window))
+        return self.path, sum(window.stream.counts.values())
+
+    def _drain(self, window: _Window) -> None:
+        """Writer thread, before the bag closes: wait until every topic heard has delivered
+        a message published after the stop (at most :data:`DRAIN_TIMEOUT` s), then shut
+        the window and write the stop marker."""
+        assert window.stop_ns is not None
+        deadline = time.monotonic() + DRAIN_TIMEOUT
+        while not window.heard <= window.after_stop and time.monotonic() < deadline \
+                and not self._closing.is_set():
+            time.sleep(0.002)
+        with self._lock:
+            window.open = False
+        window.stream.put_message(MARKER_TOPIC, conv.BOOL, window.stop_ns * 1e-9,
+                                  lambda types: conv.make_bool(types, False))
+
+    def _written(self, path: Path, counts: dict[str, int], error: str) -> None:
+        """The writer thread's end: the log line with the path and the counts."""
+        self.error, self.last_counts = error, counts
+        if error:
+            self._logger.error(f"recording not written: {error} (what was written so far "
+                               f"is in {path.parent / '.writing' / path.name})")
+            return
+        listed = ", ".join(f"{topic} {count}" for topic, count in sorted(counts.items()))
+        self._logger.info(f"recording written to {path}: {sum(counts.values())} messages "
+                          f"({listed})")
 
     def wait(self, timeout: float | None = None) -> bool:
         """Wait until the last bag is written; True when it is (or none is being)."""
-        worker = self._worker
-        if worker is not None:
-            worker.join(timeout)
-        return not self.writing
+        stream = self._stream
+        return stream is None or stream.wait(timeout)
 
-    def _write(self, path: Path, samples: list[tuple[str, str, float, tuple[Any, ...]]],
-               started_at: float, stopped_at: float) -> None:
-        partial = path.parent / ".writing" / path.name
-        try:
-            partial.parent.mkdir(exist_ok=True)
-            with bags.BagWriter(partial, overwrite=True) as bag:
-                types = bag.types
-                bag.write(MARKER_TOPIC, conv.BOOL, conv.make_bool(types, True), started_at)
-                for kind, topic, seconds, payload in samples:
-                    if kind == "joint_state":
-                        msg = conv.make_joint_state(types, seconds, *payload)
-                        bag.write(topic, conv.JOINT_STATE, msg, seconds)
-                    elif kind == "pose":
-                        msg = conv.make_pose_stamped(types, seconds, *payload)
-                        bag.write(topic, conv.POSE_STAMPED, msg, seconds)
-                    elif kind == "effort":
-                        msg = conv.make_multi_array(types, payload[0])
-                        bag.write(topic, conv.FLOAT64_MULTI_ARRAY, msg, seconds)
-                    else:
-                        msg = _wrench_stamped(types, seconds, *payload)
-                        bag.write(topic, WRENCH_STAMPED, msg, seconds)
-                bag.write(MARKER_TOPIC, conv.BOOL, conv.make_bool(types, False), stopped_at)
-            partial.rename(path)
-            with contextlib.suppress(OSError):  # another bag may be being written
-                partial.parent.rmdir()
-        except Exception as err:  # reported by the node; the control loop goes on
-            self.error = f"{path}: {type(err).__name__}: {err}"
+    def close(self, timeout: float) -> bool:
+        """Finish a running recording (stop it, wait up to ``timeout`` s for its bag), then
+        stop the recorder's thread and destroy its node; True when no bag is left
+        unfinished."""
+        if self.recording:
+            self.stop()
+        written = self.wait(timeout)
+        self._closing.set()
+        self._spinner.join(timeout=5.0)
+        self._executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        return written
+
+    # ----------------------------------------------------------------- the tick's outputs
+
+    def _hand_over(self, topic: str, msgtype: str, seconds: float,
+                   build: Callable[[Any], Any]) -> None:
+        window = self._window
+        if window is not None and window.stop_ns is None:
+            window.stream.put_message(topic, msgtype, seconds, build)
+
+    def joint_state(self, topic: str, seconds: float, names: Sequence[str],
+                    positions: ArrayLike, velocities: ArrayLike | None = None,
+                    efforts: ArrayLike | None = None) -> None:
+        """Record a ``sensor_msgs/JointState`` (ignored when not recording)."""
+        if not self.recording:
+            return
+        payload = (tuple(names), np.array(positions, dtype=np.float64),
+                   None if velocities is None else np.array(velocities, dtype=np.float64),
+                   None if efforts is None else np.array(efforts, dtype=np.float64))
+        self._hand_over(topic, conv.JOINT_STATE, seconds,
+                        lambda types: conv.make_joint_state(types, seconds, *payload))
+
+    def pose(self, topic: str, seconds: float, frame_id: str, pose: ArrayLike) -> None:
+        """Record a ``geometry_msgs/PoseStamped`` (x y z qx qy qz qw)."""
+        if not self.recording:
+            return
+        values = np.array(pose, dtype=np.float64)
+        self._hand_over(topic, conv.POSE_STAMPED, seconds,
+                        lambda types: conv.make_pose_stamped(types, seconds, frame_id, values))
+
+    def effort(self, topic: str, seconds: float, values: ArrayLike) -> None:
+        """Record a ``std_msgs/Float64MultiArray`` (the coupling force on the master)."""
+        if not self.recording:
+            return
+        data = np.array(values, dtype=np.float64)
+        self._hand_over(topic, conv.FLOAT64_MULTI_ARRAY, seconds,
+                        lambda types: conv.make_multi_array(types, data))
+
+    def wrench(self, topic: str, seconds: float, frame_id: str, force: ArrayLike,
+               torque: ArrayLike) -> None:
+        """Record a ``geometry_msgs/WrenchStamped`` (the slave's contact, the master's
+        force)."""
+        if not self.recording:
+            return
+        forces = np.array(force, dtype=np.float64), np.array(torque, dtype=np.float64)
+        self._hand_over(topic, WRENCH_STAMPED, seconds,
+                        lambda types: _wrench_stamped(types, seconds, frame_id, *forces))
