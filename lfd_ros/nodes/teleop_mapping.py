@@ -180,8 +180,11 @@ class TeleopMappingNode(Node):
         self.create_service(Trigger, "~/enable", self._on_enable)
         self.create_service(Trigger, "~/disable", self._on_disable)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self.create_service(Trigger, "~/record/start", self._on_record_start)
-        self.create_service(Trigger, "~/record/stop", self._on_record_stop)
+        # Served by the recorder's thread: answered at once however busy the control loop.
+        self.recorder.node.create_service(
+            Trigger, f"{self.get_fully_qualified_name()}/record/start", self._on_record_start)
+        self.recorder.node.create_service(
+            Trigger, f"{self.get_fully_qualified_name()}/record/stop", self._on_record_stop)
         self.create_service(Trigger, "~/assistance/start", self._on_assistance_start)
         if values["assistance_model_topic"]:
             self.create_subscription(String, values["assistance_model_topic"],

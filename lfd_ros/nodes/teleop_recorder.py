@@ -11,7 +11,10 @@ subscription does not match) is subscribed best effort, with a warning. The node
 outputs (``~/reference``, ``~/slave_force``, the master effort / wrench command) are handed
 over by the tick as plain numbers (:meth:`DemonstrationRecorder.joint_state`,
 :meth:`~DemonstrationRecorder.pose`, :meth:`~DemonstrationRecorder.effort`,
-:meth:`~DemonstrationRecorder.wrench`: one queue append each).
+:meth:`~DemonstrationRecorder.wrench`: one queue append each). The node's
+``~/record/start`` / ``~/record/stop`` services are the recorder node's too (its
+:attr:`~DemonstrationRecorder.node`), answered by its thread however busy the control
+loop is.
 
 Everything goes to a :class:`lfd_ros.nodes.bag_stream.BagStream`, which writes it as it
 comes into ``<record_directory>/.writing/<name>`` (a chunk to the disk every 0.25 s) and at
@@ -38,6 +41,7 @@ stamp with.
 from __future__ import annotations
 
 import struct
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -63,6 +67,11 @@ WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 CLOCK_TOLERANCE = 0.5
 #: s the stop waits at most for the messages published before it.
 DRAIN_TIMEOUT = 1.0
+#: s a thread holding the GIL keeps it when another wants it (CPython's default is 5 ms):
+#: with the recorder's two threads busy, the control thread would otherwise wait up to
+#: 5 ms each time it takes the GIL back (after each sleep, wait or publish), a period at
+#: 200 Hz; at 0.2 ms it waits at most that.
+SWITCH_INTERVAL = 2e-4
 
 #: Every message, reliably (the state topics' recorder subscriptions).
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
@@ -144,6 +153,7 @@ class DemonstrationRecorder:
         self._stream: BagStream | None = None
         self._lock = threading.Lock()
         self._closing = threading.Event()
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
         self.node = Node(f"{parent.get_name()}_recorder", namespace=parent.get_namespace(),
                          context=parent.context, use_global_arguments=False,
                          start_parameter_services=False)
@@ -327,8 +337,11 @@ class DemonstrationRecorder:
     def _hand_over(self, topic: str, msgtype: str, seconds: float,
                    build: Callable[[Any], Any]) -> None:
         window = self._window
-        if window is not None and window.stop_ns is None:
-            window.stream.put_message(topic, msgtype, seconds, build)
+        if window is None:
+            return
+        with self._lock:  # not after the stop: the bag may be closing
+            if window.stop_ns is None:
+                window.stream.put_message(topic, msgtype, seconds, build)
 
     def joint_state(self, topic: str, seconds: float, names: Sequence[str],
                     positions: ArrayLike, velocities: ArrayLike | None = None,
