@@ -55,7 +55,18 @@ nodes' runner sets it); their logs go to a temporary folder. Medians over the re
    scale, the demonstrations' own slave error (the therapist's coupling with the true
    gains).
 
-Parts 1 and 2 run the real node processes (not the core); the machine's few shared cores
+4. ``record`` — **the tick while a bag is written.** ``teleop_mapping`` as a process at
+   ``--record-rate`` Hz (part 1's mapping, the recorder of ``lfd_ros/nodes/
+   teleop_recorder.py``); this process publishes the master (a sinusoid, so the velocity
+   command is never zero while tracking) and the slave (on the reference) reliably at the
+   same rate and receives the commands. Per repeat three phases of ``--record-seconds``
+   each: not recording (the peer), recording (the bag streams to the disk all along), and
+   the ``--record-seconds`` after ``~/record/stop`` (the bag finished). Reported per
+   phase: the command gaps (arrival here) p50 / p99 / max in ms and in periods, the
+   target being p99 ≤ 2 periods; the share of zero commands (ticks that held on a stale
+   state); and the state messages in each bag against those published while recording.
+
+Parts 1, 2 and 4 run the real node processes (not the core); the machine's few shared cores
 (``os.cpu_count()`` is printed) carry the node, the simulator and this process at once.
 """
 
@@ -554,13 +565,117 @@ def report_assistance(result: dict[str, Any], seeds: list[int]) -> None:
           "coupling, true K(φ), D; each demonstration's own reference)")
 
 
+# Part 4: the tick while a bag is written ------------------------------------------------
+
+
+RECORD_QOS_DEPTH = 100
+
+
+def gap_statistics(times: list[float], period: float) -> dict[str, float]:
+    """Command gaps (s) p50 / p99 / max, in ms and periods."""
+    gaps = np.diff(np.asarray(times)) if len(times) > 2 else np.array([math.nan])
+    p50, p99 = np.percentile(gaps, [50, 99])
+    return {"p50": p50 * 1e3, "p99": p99 * 1e3, "max": float(gaps.max()) * 1e3,
+            "p99_periods": p99 / period, "count": float(len(times))}
+
+
+def measure_recording(rate: float, seconds: float, repeats: int, log_dir: Path
+                      ) -> list[dict[str, Any]]:
+    """``repeats`` × (idle, recording, after the stop), ``seconds`` each."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from lfd_ros.data.bags import bag_info
+
+    runs: list[dict[str, Any]] = []
+    period = 1.0 / rate
+    parameters = teleop_parameters(rate, record_directory=str(log_dir / "bags"),
+                                   state_timeout=0.1)
+    qos = QoSProfile(depth=RECORD_QOS_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    with unique_domain_id() as domain:
+        node = NodeProcess("teleop_mapping", parameters, log_dir / "record_teleop_mapping.log",
+                           child_environment(domain))
+        ros = RosHarness(domain_id=domain)
+        try:
+            helper = ros.node("bench_record")
+            master = helper.create_publisher(JointState, MASTER_TOPIC, qos)
+            slave = helper.create_publisher(JointState, SLAVE_TOPIC, qos)
+            commands: list[tuple[float, bool]] = []
+            helper.create_subscription(
+                Float64MultiArray, COMMAND_TOPIC,
+                lambda m: commands.append((time.monotonic(), not any(m.data))), 1000)
+            published = [0]
+
+            def step(k: int) -> None:
+                t = k * period
+                q0, v0 = 0.3 * math.sin(2 * math.pi * 0.4 * t), \
+                    0.3 * 2 * math.pi * 0.4 * math.cos(2 * math.pi * 0.4 * t) + 0.5
+                master.publish(joint_state(MASTER, [q0, 0.0, 0.1], [v0, 0.0, v0]))
+                slave.publish(joint_state(SLAVE, [q0, 0.1], [0.0, 0.0]))
+                published[0] += 1
+
+            paced = Paced(ros, rate)
+            if not ros.spin_until(lambda: master.get_subscription_count() > 1
+                                  and slave.get_subscription_count() > 1, 60):
+                raise RuntimeError("teleop_mapping did not subscribe:\n" + node.describe_exit())
+            paced.run(2.0, step)
+            for _ in range(repeats):
+                phases: dict[str, dict[str, float]] = {}
+                for phase in ("idle", "recording", "after stop"):
+                    if phase == "recording":
+                        started = ros.call(helper, Trigger, "/teleop_mapping/record/start")
+                        if started is None or not started.success:
+                            raise RuntimeError(f"record/start: {started}")
+                        first = published[0]
+                    commands.clear()
+                    paced.run(seconds, step)
+                    if phase == "recording":
+                        stopped = ros.call(helper, Trigger, "/teleop_mapping/record/stop")
+                        if stopped is None or not stopped.success:
+                            raise RuntimeError(f"record/stop: {stopped}")
+                        sent = published[0] - first
+                    times = [c[0] for c in commands]
+                    phases[phase] = {**gap_statistics(times, period),
+                                     "held": sum(c[1] for c in commands) / max(1, len(times))}
+                bag = Path(stopped.message)
+                if not ros.spin_until(lambda b=bag: (b / "metadata.yaml").exists(), 60):
+                    raise RuntimeError(f"{bag} not written")
+                counts = {t.name: t.count for t in bag_info(bag).topics}
+                runs.append({"phases": phases, "sent": sent, "master": counts[MASTER_TOPIC],
+                             "slave": counts[SLAVE_TOPIC]})
+        finally:
+            ros.shutdown()
+            stop_all([node])
+    return runs
+
+
+def report_recording(rate: float, runs: list[dict[str, Any]], seconds: float) -> None:
+    period_ms = 1e3 / rate
+    print(f"\n## 4. the tick while a bag is written: teleop_mapping at {rate:.0f} Hz (period "
+          f"{period_ms:.1f} ms), {len(runs)} repeats × 3 phases × {seconds:g} s, medians; "
+          "command gaps at this process\n")
+    print(f"{'phase':>11} {'gap p50 ms':>11} {'gap p99 ms':>11} {'p99 periods':>12} "
+          f"{'gap max ms':>11} {'held':>6} {'commands':>9}")
+    for phase in ("idle", "recording", "after stop"):
+        rows = [run["phases"][phase] for run in runs]
+        print(f"{phase:>11} {median([r['p50'] for r in rows]):11.2f} "
+              f"{median([r['p99'] for r in rows]):11.2f} "
+              f"{median([r['p99_periods'] for r in rows]):12.2f} "
+              f"{median([r['max'] for r in rows]):11.2f} "
+              f"{median([r['held'] for r in rows]):6.3f} "
+              f"{int(median([r['count'] for r in rows])):9d}")
+    for number, run in enumerate(runs):
+        print(f"bag {number}: master {run['master']}, slave {run['slave']} state messages; "
+              f"{run['sent']} of each published while recording (the bag also holds the ones "
+              "published between the calls and their answers)")
+
+
 # Main -----------------------------------------------------------------------------------
 
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--parts", nargs="+", default=["rate", "track", "assist"],
-                        choices=["rate", "track", "assist"])
+    parser.add_argument("--parts", nargs="+", default=["rate", "track", "assist", "record"],
+                        choices=["rate", "track", "assist", "record"])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=3.0, help="part 1, per loop")
     parser.add_argument("--rate", type=float, default=500.0, help="part 1, Hz")
@@ -573,11 +688,15 @@ def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
                         help="part 3: assistance gains")
     parser.add_argument("--seeds", type=int, nargs="+", default=[10, 11, 12, 13, 14],
                         help="part 3: child seeds")
+    parser.add_argument("--record-rate", type=float, default=200.0, help="part 4, Hz")
+    parser.add_argument("--record-seconds", type=float, default=10.0,
+                        help="part 4, per phase")
     parser.add_argument("--quick", action="store_true",
                         help="1 repeat, 2 s per loop, 3 s per tracking run, 2 child seeds")
     args = parser.parse_args(argv)
     if args.quick:
         args.repeats, args.seconds, args.track_seconds = 1, 2.0, 3.0
+        args.record_seconds = 4.0
         args.seeds = args.seeds[:2]
     return args
 
@@ -600,6 +719,10 @@ def main(argv: list[str] | None = None) -> None:
             results = measure_tracking(args.track_rate, args.latencies, args.track_seconds,
                                        args.repeats, log_dir)
             report_tracking(args.track_rate, results, args.track_seconds)
+        if "record" in args.parts:
+            runs = measure_recording(args.record_rate, args.record_seconds, args.repeats,
+                                     log_dir)
+            report_recording(args.record_rate, runs, args.record_seconds)
     if "assist" in args.parts:
         result = measure_assistance(args.gains, args.seeds)
         report_assistance(result, args.seeds)

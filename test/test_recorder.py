@@ -17,6 +17,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Iterator
@@ -127,6 +128,11 @@ def record(tmp_path: Path, seconds: list[float], end: signal.Signals,
         teleop = start("teleop_mapping", "--params-file", "config/teleop_mapping.yaml",
                        "-p", "start_enabled:=true",
                        "-p", f"record_directory:={tmp_path / 'demos'}", domain_id=domain_id)
+        # Its output is read as it comes: a full pipe would block the node in a log call.
+        output: list[bytes] = []
+        reader = threading.Thread(target=lambda: output.append(teleop.stdout.read()),  # type: ignore[union-attr]
+                                  daemon=True)
+        reader.start()
         windows = []
         try:
             assert harness.spin_until(lambda: len(commands) > 100, timeout=120), \
@@ -157,7 +163,10 @@ def record(tmp_path: Path, seconds: list[float], end: signal.Signals,
             status = teleop.wait(timeout=120)
         finally:
             harness.shutdown()
-            teleop_output, _ = stop([teleop, arms])
+            stop([teleop, arms])
+            reader.join(timeout=30)
+            teleop_output = b"".join(output).decode()
+            print(teleop_output)  # shown by pytest when the test fails
     return Session(windows, read_published(log), status, teleop_output)
 
 

@@ -28,7 +28,8 @@ between :meth:`~DemonstrationRecorder.start` and :meth:`~DemonstrationRecorder.s
 DDS source timestamp; its arrival time when the publisher's clock is more than
 :data:`CLOCK_TOLERANCE` off ours, e.g. another host's). After the stop the recorder waits
 for the messages still in flight: until each topic has delivered one published after the
-stop, at most :data:`DRAIN_TIMEOUT` s.
+stop, while messages keep coming (none for :data:`DRAIN_TIMEOUT` s: the publishers went
+quiet), at most :data:`DRAIN_LIMIT` s.
 
 Each bag holds one demonstration, marked like the bundled bags: ``/demonstration_active``
 (``std_msgs/Bool``) True at the start and False at the stop. Every state message is
@@ -58,15 +59,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from lfd_ros.data import conversions as conv
 from lfd_ros.nodes.bag_stream import BagStream
 
-__all__ = ["CLOCK_TOLERANCE", "DRAIN_TIMEOUT", "MARKER_TOPIC", "WRENCH_STAMPED",
+__all__ = ["CLOCK_TOLERANCE", "DRAIN_LIMIT", "DRAIN_TIMEOUT", "MARKER_TOPIC", "WRENCH_STAMPED",
            "DemonstrationRecorder", "RecordedTopic"]
 
 MARKER_TOPIC = "/demonstration_active"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 #: s a publisher's clock may differ from ours for its source timestamps to be used.
 CLOCK_TOLERANCE = 0.5
-#: s the stop waits at most for the messages published before it.
-DRAIN_TIMEOUT = 1.0
+#: s without any state message after which the stop stops waiting for those in flight.
+DRAIN_TIMEOUT = 3.0
+#: s the stop waits at most for the messages published before it (a recorder far behind).
+DRAIN_LIMIT = 20.0
 #: s a thread holding the GIL keeps it when another wants it (CPython's default is 5 ms):
 #: with the recorder's two threads busy, the control thread would otherwise wait up to
 #: 5 ms each time it takes the GIL back (after each sleep, wait or publish), a period at
@@ -103,6 +106,7 @@ class _Window:
     open: bool = True
     heard: set[str] = field(default_factory=set)
     after_stop: set[str] = field(default_factory=set)
+    last_message: float = field(default_factory=time.monotonic)  # its arrival, monotonic
 
 
 def _restamped(data: bytes, nanoseconds: int) -> bytes:
@@ -197,9 +201,17 @@ class DemonstrationRecorder:
             self.node.destroy_subscription(previous[0])
 
         def receive(data: bytes, info: Any) -> None:
+            """One message from the executor, then every other one waiting (a backlog is
+            taken in one go, without the executor's work per message)."""
             self._on_message(topic, data, info)
+            while True:
+                with subscription.handle:
+                    taken = subscription.handle.take_message(subscription.msg_type, True)
+                if taken is None:
+                    return
+                self._on_message(topic, *taken)
 
-        subscription = self.node.create_subscription(
+        subscription: Any = self.node.create_subscription(
             topic.message_class, topic.name, receive,
             RECORD_QOS if reliable else RECORD_BEST_EFFORT_QOS, raw=True)
         self._subscriptions[topic.name] = (subscription, reliable)
@@ -227,6 +239,7 @@ class DemonstrationRecorder:
         source = int(info["source_timestamp"])
         published = source if abs(received - source) < CLOCK_TOLERANCE * 1e9 else received
         with self._lock:
+            window.last_message = time.monotonic()
             if not window.open or published < window.start_ns:
                 return
             if window.stop_ns is not None and published > window.stop_ns:
@@ -291,12 +304,17 @@ class DemonstrationRecorder:
 
     def _drain(self, window: _Window) -> None:
         """Writer thread, before the bag closes: wait until every topic heard has delivered
-        a message published after the stop (at most :data:`DRAIN_TIMEOUT` s), then shut
-        the window and write the stop marker."""
+        a message published after the stop (see the module docstring), then shut the
+        window and write the stop marker."""
         assert window.stop_ns is not None
-        deadline = time.monotonic() + DRAIN_TIMEOUT
-        while not window.heard <= window.after_stop and time.monotonic() < deadline \
-                and not self._closing.is_set():
+        limit = time.monotonic() + DRAIN_LIMIT
+        while not window.heard <= window.after_stop and not self._closing.is_set():
+            now = time.monotonic()
+            if now > limit or now - window.last_message > DRAIN_TIMEOUT:
+                missing = ", ".join(sorted(window.heard - window.after_stop))
+                self._logger.warning(f"recording {window.stream.path}: closed without a "
+                                     f"message published after the stop on {missing}")
+                break
             time.sleep(0.002)
         with self._lock:
             window.open = False
