@@ -190,7 +190,10 @@ def check_nothing_lost(session: Session, window: Window, stopped: bool) -> None:
         # out only a message whose publish call straddles a marker
         inside = {s for s, p in published.items() if true_ns <= p.before and p.after <= false_ns}
         outside = {s for s, p in published.items() if p.after < true_ns or p.before > false_ns}
-        assert inside <= in_bag, f"{topic}: {len(inside - in_bag)} of {len(inside)} lost"
+        lost = sorted(inside - in_bag)
+        assert not lost, (f"{topic}: {len(lost)} of {len(inside)} lost, {lost[:3]}…{lost[-3:]}; "
+                          f"markers {true_ns} {false_ns}, published {published[lost[0]]}; "
+                          f"bag {min(seqs)}–{max(seqs)}")
         assert not in_bag & outside, f"{topic}: {sorted(in_bag & outside)[:5]} not recorded"
         assert in_bag == set(range(min(seqs), max(seqs) + 1)), f"{topic}: a gap"
         # and by the client's calls: all published between the answers (up to the stop

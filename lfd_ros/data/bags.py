@@ -200,8 +200,9 @@ def _recovered_copy(path: Path, error: BaseException) -> Path | None:
         except (OSError, ValueError):
             return None
         if not recovered.messages:
-            raise BagError(f"{path}: the bag was cut off before its first complete chunk "
-                           f"({recovered.summary()}); nothing to read (opening it: {error})")
+            raise BagError(f"{path}: cannot open the bag, it is truncated or corrupt ({error}); "
+                           "cut off before its first complete chunk, nothing to recover "
+                           f"({recovered.summary()})") from error
         folder = tempfile.TemporaryDirectory(prefix="lfd_recovered_")
         repaired = Path(folder.name) / mcap.stem
         _write_recovered(recovered, repaired)
