@@ -233,7 +233,7 @@ class DemonstrationRecorder:
     def _on_message(self, topic: RecordedTopic, data: bytes, info: Any) -> None:
         """A state message (recorder thread): into the bag when published in the window."""
         window = self._window
-        if window is None:
+        if window is None or len(data) < 12:  # 12: the encapsulation and the stamp
             return
         received = int(info["received_timestamp"])
         source = int(info["source_timestamp"])
