@@ -614,8 +614,8 @@ def measure_recording(rate: float, seconds: float, repeats: int, log_dir: Path
                 published[0] += 1
 
             paced = Paced(ros, rate)
-            if not ros.spin_until(lambda: master.get_subscription_count() > 1
-                                  and slave.get_subscription_count() > 1, 60):
+            if not ros.spin_until(lambda: master.get_subscription_count() > 0
+                                  and slave.get_subscription_count() > 0, 60):
                 raise RuntimeError("teleop_mapping did not subscribe:\n" + node.describe_exit())
             paced.run(2.0, step)
             for _ in range(repeats):

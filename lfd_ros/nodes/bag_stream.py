@@ -33,6 +33,9 @@ __all__ = ["FLUSH_PERIOD", "BagStream"]
 
 #: s between the chunks written to the disk while recording (what a SIGKILL may lose).
 FLUSH_PERIOD = 0.25
+#: s the writer rests between batches (it takes everything handed over meanwhile at once:
+#: few wake-ups, a small share of the GIL next to the control thread).
+BATCH_PERIOD = 0.02
 
 _CLOSE = object()
 
@@ -105,19 +108,22 @@ class BagStream:
     def _run(self) -> None:
         try:
             next_flush = time.monotonic() + FLUSH_PERIOD
-            while True:
-                try:
-                    item = self._queue.get(timeout=max(0.0, next_flush - time.monotonic()))
-                except queue.Empty:
-                    item = None
-                if item is not None and item[0] is _CLOSE:
-                    item[1]()
-                    break
-                if item is not None:
+            closing = None
+            while closing is None:
+                time.sleep(BATCH_PERIOD)
+                while True:
+                    try:
+                        item = self._queue.get_nowait()
+                    except queue.Empty:
+                        break
+                    if item[0] is _CLOSE:
+                        closing = item[1]
+                        break
                     self._write(item)
                 if time.monotonic() >= next_flush:
                     self._bag.flush()
                     next_flush = time.monotonic() + FLUSH_PERIOD
+            closing()
             while True:  # what was handed over before (and during) before_close
                 try:
                     self._write(self._queue.get_nowait())

@@ -75,6 +75,10 @@ DRAIN_LIMIT = 20.0
 #: 5 ms each time it takes the GIL back (after each sleep, wait or publish), a period at
 #: 200 Hz; at 0.2 ms it waits at most that.
 SWITCH_INTERVAL = 2e-4
+#: s the recorder's thread rests between rounds of its executor: the messages meanwhile
+#: wait in the KEEP_ALL histories and are taken together (one callback per topic and
+#: round, not one per message), which keeps its share of the GIL and the CPU small.
+BATCH_PERIOD = 0.02
 
 #: Every message, reliably (the state topics' recorder subscriptions).
 RECORD_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
@@ -189,6 +193,7 @@ class DemonstrationRecorder:
         while not self._closing.is_set() and self.node.context.ok():
             try:
                 self._executor.spin_once(timeout_sec=0.1)
+                self._closing.wait(BATCH_PERIOD)
             except Exception as err:  # a context shut down under it, or a bad message
                 if self._closing.is_set() or not self.node.context.ok():
                     return
