@@ -22,7 +22,7 @@ Newest wins: the child parses the newest message after each parse, and a model p
 here while a newer one has come from the child is dropped (logged) before it is handed
 over; at most one prepared model waits for the control thread. The GIL: the worker's
 Python still competes with the control thread for it, so the process's switch interval is
-lowered to :data:`SWITCH_INTERVAL` (the control thread waits at most that long for a
+lowered (:mod:`lfd_ros.nodes.switch_interval`: the control thread waits at most that long for a
 worker to let go).
 """
 
@@ -43,14 +43,12 @@ from rclpy.node import Node
 from lfd_ros.inbound.model_json import MAX_MODEL_BYTES, build_model
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.model_receiver import read_frame
+from lfd_ros.nodes.switch_interval import shorten_switch_interval
 
-__all__ = ["SWITCH_INTERVAL", "ModelIntake"]
+__all__ = ["ModelIntake"]
 
 Prepared = TypeVar("Prepared")
 
-#: s the interpreter lets a thread hold the GIL while another waits (Python's default is
-#: 5 ms, a whole period at 200 Hz).
-SWITCH_INTERVAL = 5e-4
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
@@ -95,7 +93,7 @@ class ModelIntake(Generic[Prepared]):
         self._snapshot: Any = None
         self._snapshot_given = threading.Event()
         self._closing = False
-        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
+        shorten_switch_interval()
         env = {**os.environ,
                "PYTHONPATH": os.pathsep.join(filter(None, (_PACKAGE_ROOT,
                                                            os.environ.get("PYTHONPATH"))))}

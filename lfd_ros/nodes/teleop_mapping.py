@@ -27,7 +27,10 @@ by name; pose: ``PoseStamped``), optionally ``contact_wrench_topic``
 Services (``std_srvs/Trigger``): ``~/enable`` / ``~/disable`` (a dead-man: disabled, the
 slave holds and the force is zero), ``~/stop`` (disable and command zero at once),
 ``~/record/start`` / ``~/record/stop`` (:mod:`lfd_ros.nodes.teleop_recorder`: one mcap
-bag per demonstration under ``record_directory``, its path in the response).
+bag per demonstration under ``record_directory``, its path in the response; every state
+message published while recording is in it, through the recorder's own reliable
+subscriptions on its own thread; the bag is streamed to the disk and finished on a stop,
+Ctrl-C or SIGTERM, with a log line naming it and its per-topic counts).
 
 ``mode: assistance`` (joint space; :class:`lfd_ros.control.assistance_control.
 AssistanceControl`): the slave alone gives the learned assistance to the user holding it,
@@ -103,7 +106,7 @@ from lfd_ros.nodes.teleop_parameters import (
     settings_from,
     validate,
 )
-from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder
+from lfd_ros.nodes.teleop_recorder import DemonstrationRecorder, RecordedTopic
 
 FloatArray = NDArray[np.float64]
 
@@ -152,7 +155,6 @@ class TeleopMappingNode(Node):
         self._wrench: FloatArray | None = None
         self._wrench_received_at = -math.inf
         self._slave_arrival = time.time()  # wall-clock arrival of the newest slave state
-        self.recorder = DemonstrationRecorder()
         self.master: JointStateInput | PoseInput
         self.slave: JointStateInput | PoseInput
         state_type: Any
@@ -178,6 +180,7 @@ class TeleopMappingNode(Node):
         if values["contact_wrench_topic"]:
             self.create_subscription(WrenchStamped, values["contact_wrench_topic"],
                                      self._on_wrench, STATE_QOS)
+        self.recorder = self._make_recorder(state_type)
         self._command = self.create_publisher(command_type, values["command_topic"],
                                               COMMAND_QOS)
         self._feedback = self.create_publisher(feedback_type, feedback_topic, COMMAND_QOS)
@@ -187,8 +190,11 @@ class TeleopMappingNode(Node):
         self.create_service(Trigger, "~/enable", self._on_enable)
         self.create_service(Trigger, "~/disable", self._on_disable)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self.create_service(Trigger, "~/record/start", self._on_record_start)
-        self.create_service(Trigger, "~/record/stop", self._on_record_stop)
+        # Served by the recorder's thread: answered at once however busy the control loop.
+        self.recorder.node.create_service(
+            Trigger, f"{self.get_fully_qualified_name()}/record/start", self._on_record_start)
+        self.recorder.node.create_service(
+            Trigger, f"{self.get_fully_qualified_name()}/record/stop", self._on_record_stop)
         self.create_service(Trigger, "~/assistance/start", self._on_assistance_start)
         #: The assistance model topic, received, parsed and checked off the control
         #: thread (:mod:`lfd_ros.nodes.model_intake`); the tick installs the result.
@@ -202,6 +208,19 @@ class TeleopMappingNode(Node):
         self.get_logger().info(  # also the process's first log call (~70 ms), not in a tick
             f"ready at {self.rate_hz:g} Hz: {values['mode']}, {self.space} space, master "
             f"{values['master_state_topic']}, slave {values['slave_state_topic']}")
+
+    def _make_recorder(self, state_type: Any) -> DemonstrationRecorder:
+        """The recorder, subscribed to the state topics (and the contact wrench) itself."""
+        state_name = ("geometry_msgs/msg/PoseStamped" if state_type is PoseStamped
+                      else conv.JOINT_STATE)
+        topics = [RecordedTopic(self.resolve_topic_name(self._topics[name]), state_type,
+                                state_name)
+                  for name in ("master_state_topic", "slave_state_topic")]
+        if self._topics["contact_wrench_topic"]:
+            topics.append(RecordedTopic(
+                self.resolve_topic_name(self._topics["contact_wrench_topic"]), WrenchStamped,
+                "geometry_msgs/msg/WrenchStamped"))
+        return DemonstrationRecorder(self, topics)
 
     def detach_control_timer(self) -> Callable[[], None]:
         """Remove the control timer and return the tick, for a
@@ -263,14 +282,6 @@ class TeleopMappingNode(Node):
             self.get_logger().error(f"assistance model refused: {err}")
             return None
 
-    def destroy_node(self) -> None:
-        """Stop the model intake (its receiver process), then destroy the node."""
-        intake = getattr(self, "_intake", None)  # None also when construction failed early
-        if intake is not None:
-            intake.close()
-            self._intake = None
-        super().destroy_node()
-
     def _on_assistance_start(self, request: Trigger.Request, response: Trigger.Response
                              ) -> Trigger.Response:
         if self._values["mode"] != "assistance" or self.assistance_model is None:
@@ -291,13 +302,13 @@ class TeleopMappingNode(Node):
     def _on_master(self, msg: Any) -> None:
         self.master.take(msg)
         self._log_refusal(self.master)
-        self._record_state(self._topics["master_state_topic"], msg)
 
-    def _on_slave(self, msg: Any) -> None:
+    def _on_slave(self, msg: Any, info: Any) -> None:
         self.slave.take(msg)
         self._log_refusal(self.slave)
-        self._slave_arrival = time.time()
-        self._record_state(self._topics["slave_state_topic"], msg, self._slave_arrival)
+        # Its DDS reception time (wall clock): the recorder stamps the recorded slave state
+        # with the same, so the recorded channels pair with it exactly.
+        self._slave_arrival = int(info["received_timestamp"]) * 1e-9
 
     def _log_refusal(self, arm: JointStateInput | PoseInput) -> None:
         """A refused state message is logged whether or not the slave is enabled (at its
@@ -313,21 +324,6 @@ class TeleopMappingNode(Node):
             return
         self._log.accepted(topic)
         self._wrench_received_at = time.monotonic()
-        if self.recorder.recording:
-            self.recorder.wrench(self._topics["contact_wrench_topic"], time.time(),
-                                 msg.header.frame_id, self._wrench[:3], self._wrench[3:])
-
-    def _record_state(self, topic: str, msg: Any, arrival: float | None = None) -> None:
-        if not self.recorder.recording:
-            return
-        stamp = time.time() if arrival is None else arrival
-        if isinstance(msg, PoseStamped):
-            self.recorder.pose(topic, stamp, msg.header.frame_id,
-                               conv.pose_to_array(msg.pose))
-            return
-        velocity = msg.velocity if len(msg.velocity) == len(msg.name) else None
-        effort = msg.effort if len(msg.effort) == len(msg.name) else None
-        self.recorder.joint_state(topic, stamp, msg.name, msg.position, velocity, effort)
 
     # ----------------------------------------------------------------- services
 
@@ -370,7 +366,8 @@ class TeleopMappingNode(Node):
         except RuntimeError as err:
             response.success, response.message = False, str(err)
             return response
-        self.get_logger().info(f"recording stopped: writing {count} samples to {path}")
+        self.get_logger().info(f"recording stopped: finishing {path} ({count} messages so "
+                               "far)")
         response.success, response.message = True, str(path)
         return response
 
@@ -390,8 +387,23 @@ class TeleopMappingNode(Node):
             self.get_logger().warning(f"zero not acknowledged on {', '.join(missing)}")
         if self.recorder.recording:
             path, _ = self.recorder.stop()
-            self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT)
-            self.get_logger().info(f"recording written to {path}")
+            self.get_logger().info(f"recording stopped by the shutdown: finishing {path}")
+        if not self.recorder.wait(timeout=RECORDING_WRITE_TIMEOUT):  # stopped, still writing
+            self.get_logger().error(
+                f"recording {self.recorder.path} not finished in {RECORDING_WRITE_TIMEOUT} s; "
+                "what was written so far is in its .writing/ folder")
+
+    def destroy_node(self) -> None:
+        """Finish the recording, stop the recorder's thread and node and the model intake
+        (its receiver process), then destroy this node."""
+        recorder = getattr(self, "recorder", None)  # None when construction failed early
+        if recorder is not None:
+            recorder.close(timeout=RECORDING_WRITE_TIMEOUT)
+        intake = getattr(self, "_intake", None)
+        if intake is not None:
+            intake.close()
+            self._intake = None
+        super().destroy_node()
 
     def _slave_measurement(self) -> FloatArray | None:
         """The slave's newest position (joints) or pose, for holding it."""
