@@ -1,0 +1,152 @@
+"""What the fuzz tests (``test/test_fuzz_*.py``) share: a node's WARN/ERROR lines from
+``/rosout``, timestamped recordings of its outputs, publishing a message repeatedly while
+the executor spins, and asking whether the node's services still answer.
+
+A callback that raises inside the harness's executor raises out of ``spin_once`` into the
+test, so "the node survives" is checked by every spin; :func:`answers` checks its services
+on top (the node is not wedged).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import Log
+from rcl_interfaces.srv import ListParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from lfd_ros.nodes.harness import RosHarness
+
+#: ``rcl_interfaces/Log`` levels.
+WARN = 30
+#: Subscribes to /rosout as a logging tool does (rclpy publishes it reliable, latched).
+ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+
+class Rosout:
+    """WARN and ERROR lines of the node ``node_name`` on ``/rosout``, with their arrival
+    (``time.monotonic``, s)."""
+
+    def __init__(self, ros: RosHarness, node_name: str) -> None:
+        self.node_name = node_name
+        self.lines: list[tuple[float, str]] = []
+        self._node = ros.node(f"rosout_reader_{node_name.replace('/', '_')}")
+        self._node.create_subscription(Log, "/rosout", self._take, ROSOUT_QOS)
+
+    def _take(self, msg: Log) -> None:
+        if msg.level >= WARN and msg.name.split(".")[-1] == self.node_name:
+            self.lines.append((time.monotonic(), msg.msg))
+
+    def naming(self, names: Sequence[str], since: float = -math.inf) -> list[str]:
+        """Lines since ``since`` that contain one of ``names`` (a topic's spellings)."""
+        return [text for at, text in self.lines
+                if at >= since and any(name in text for name in names)]
+
+    def count(self, since: float = -math.inf) -> int:
+        """WARN/ERROR lines since ``since``."""
+        return sum(1 for at, _ in self.lines if at >= since)
+
+
+class Outputs:
+    """Messages of one topic with their arrival (``time.monotonic``), and their values
+    through ``values`` (message → list of floats)."""
+
+    def __init__(self, ros: RosHarness, kind: Any, topic: str,
+                 values: Callable[[Any], Sequence[float]], qos: Any = 10) -> None:
+        self.topic = topic
+        self.values = values
+        self.messages: list[tuple[float, Any]] = []
+        node = ros.node(f"outputs_{abs(hash(topic)) % 10**8}")
+        self.subscription = node.create_subscription(
+            kind, topic, lambda msg: self.messages.append((time.monotonic(), msg)), qos)
+
+    def since(self, at: float) -> np.ndarray:
+        """Values of the messages that arrived from ``at`` on, (M, N) (ragged: object)."""
+        rows = [list(self.values(m)) for t, m in self.messages if t >= at]
+        if not rows:
+            return np.zeros((0, 0))
+        if len({len(r) for r in rows}) > 1:
+            raise AssertionError(f"{self.topic}: messages of different lengths "
+                                 f"{sorted({len(r) for r in rows})}")
+        return np.array(rows, dtype=np.float64)
+
+    def last(self) -> np.ndarray | None:
+        """The newest message's values (None before one)."""
+        return (np.array(list(self.values(self.messages[-1][1])), dtype=np.float64)
+                if self.messages else None)
+
+
+def check_bounded(outputs: Outputs, since: float, limit: Sequence[float] | float,
+                  what: str, lower: Sequence[float] | None = None,
+                  upper: Sequence[float] | None = None) -> None:
+    """Every value on ``outputs`` since ``since`` is finite, within ``±limit`` (or within
+    ``[lower, upper]`` when those are given)."""
+    values = outputs.since(since)
+    if values.size == 0:
+        return
+    assert np.isfinite(values).all(), f"{what}: a non-finite value was published: {values}"
+    if lower is not None and upper is not None:
+        low, high = np.asarray(lower), np.asarray(upper)
+        bad = (values < low - 1e-9) | (values > high + 1e-9)
+        assert not bad.any(), f"{what}: outside [{low}, {high}]: {values[bad.any(axis=1)]}"
+        return
+    bound = np.asarray(limit, dtype=np.float64)
+    excess = np.abs(values) - bound
+    assert (excess <= 1e-9 * np.maximum(1.0, bound)).all(), (
+        f"{what}: beyond the limit {bound}: {values[(excess > 1e-9).any(axis=1)]}")
+
+
+def pump(ros: RosHarness, publish: Callable[[], None], seconds: float,
+         period: float = 0.01) -> None:
+    """Call ``publish`` every ``period`` s for ``seconds`` s, spinning in between."""
+    deadline = time.monotonic() + seconds
+    while True:
+        publish()
+        next_at = time.monotonic() + period
+        ros.spin_for(max(0.0, min(next_at, deadline) - time.monotonic()))
+        if time.monotonic() >= deadline:
+            return
+
+
+def answers(ros: RosHarness, node_name: str, timeout: float = 30.0) -> bool:
+    """Whether ``node_name``'s parameter services answer (the node is alive, not wedged)."""
+    client_node = next((n for n in ros.nodes if n.get_name() == "liveness_probe"), None)
+    client_node = client_node or ros.node("liveness_probe")
+    response = ros.call(client_node, ListParameters, f"{node_name}/list_parameters",
+                        ListParameters.Request(), timeout)
+    return response is not None
+
+
+def all_zero(values: np.ndarray | None) -> bool:
+    """Whether the newest command is zero everywhere (None: nothing published, zero)."""
+    return values is None or not np.any(values)
+
+
+def first(items: Iterable[Any]) -> Any:
+    """The first item, or None."""
+    return next(iter(items), None)
+
+
+def steady_stamp_publisher(publish: Callable[[Any], None], msg: Any) -> Callable[[], None]:
+    """A closure publishing ``msg`` again and again with its header stamp moved on by the
+    time since the first publish, so the stamp keeps its distance to the clock (an unset
+    stamp, 0, stays unset; seconds stay within ``int32``)."""
+    stamp = msg.header.stamp
+    sec, nanosec = stamp.sec, stamp.nanosec
+    first: list[float] = []
+
+    def again() -> None:
+        if sec or nanosec:
+            now = time.monotonic()
+            first.append(now) if not first else None
+            total = sec * 1_000_000_000 + nanosec + int((now - first[0]) * 1e9)
+            total = min(total, (2**31 - 1) * 1_000_000_000 + 999_999_999)
+            stamp.sec, stamp.nanosec = divmod(total, 1_000_000_000)
+        publish(msg)
+
+    return again
