@@ -77,8 +77,8 @@ def stamps(draw: st.DrawFn) -> Time:
         seconds = now
     elif kind == "ahead":
         seconds = now + draw(st.sampled_from([0.05, 0.5, 2.0, 3600.0]))
-    elif kind == "far_future":
-        seconds = draw(st.floats(now + 86400.0, float(INT32_MAX)))
+    elif kind == "far_future":  # (draws never depend on the clock: replays stay equal)
+        seconds = min(now + draw(st.floats(86400.0, 1e9)), float(INT32_MAX))
     elif kind == "int32_max":
         return Time(sec=INT32_MAX, nanosec=draw(st.integers(0, 999_999_999)))
     else:

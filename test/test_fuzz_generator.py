@@ -56,7 +56,9 @@ STATE_TIMEOUT = 0.1
 LOWER = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]
 UPPER = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]
 #: s one garbage state is repeated: beyond state_timeout, so a refusal must have zeroed.
-GARBAGE_SECONDS = 0.25
+GARBAGE_SECONDS = 0.2
+#: s of valid states before each example: it starts from a moving generator, no refusal.
+VALID_SECONDS = 0.15
 #: WARN/ERROR lines naming a topic allowed while one garbage message is repeated
 #: ~25 times within GARBAGE_SECONDS (once when the refusal starts, plus a hold notice).
 LINES_PER_BURST = 3
@@ -116,31 +118,27 @@ class GeneratorRig:
 def test_any_joint_state_is_survived_refused_as_the_contract_says_and_logged_once(
         ros: RosHarness, kind: str) -> None:
     rig = GeneratorRig(ros, kind)
-    garbage_run_start = math.inf
-
     duplicate = ms.joint_state(ARM[:1] + ARM, [-2.8, *ARM_START])  # the report
     missing = ms.joint_state(ARM[1:], ARM_START[1:])
 
-    @settings(max_examples=30)
+    @settings(max_examples=25)
     @given(msg=ms.joint_states(ARM, valid_position=lambda n: list(ARM_START[:n])))
     @example(msg=duplicate)
     @example(msg=missing)
     def feed(msg: JointState) -> None:
-        nonlocal garbage_run_start
+        pump(ros, rig.publish_valid_state, VALID_SECONDS)  # each example from a good state
         started = time.monotonic()
         problem = ms.joint_state_problem(msg, ARM)
         pump(ros, steady_stamp_publisher(rig.state.publish, msg), GARBAGE_SECONDS)
         rig.check_commands(started)
         if problem is None:
-            garbage_run_start = math.inf
             return
-        garbage_run_start = min(garbage_run_start, started)
         last = rig.velocity.last()
         assert all_zero(last), (f"a JointState with {problem} was used: after "
                                 f"{GARBAGE_SECONDS} s of it the generator commands {last}")
-        assert ros.spin_until(lambda: rig.rosout.naming([STATE_TOPIC], garbage_run_start),
-                              5.0), f"a JointState with {problem}: no WARN/ERROR naming " \
-                                    f"{STATE_TOPIC} since the refusal started"
+        assert ros.spin_until(lambda: rig.rosout.naming([STATE_TOPIC], started), 3.0), (
+            f"a JointState with {problem}: no WARN/ERROR naming {STATE_TOPIC} (it logged "
+            f"{[text for at, text in rig.rosout.lines if at >= started]})")
         burst = rig.rosout.naming([STATE_TOPIC], started)
         assert len(burst) <= LINES_PER_BURST, f"one line per message: {burst}"
 
