@@ -150,3 +150,38 @@ def steady_stamp_publisher(publish: Callable[[Any], None], msg: Any) -> Callable
         publish(msg)
 
     return again
+
+
+class RefusalLog:
+    """The logging half of the contract, checked for every refused example and reported
+    at the end (:meth:`assert_clean`), so the safety properties (checked at once, each
+    failure a hypothesis counterexample) still run over all examples: a refusal is logged
+    (WARN/ERROR) with the topic name, and not once per message.
+
+    Each kind of problem is waited for (``wait`` s) until it has failed once; later
+    examples of that kind are not waited for again."""
+
+    def __init__(self, ros: RosHarness, rosout: Rosout, wait: float = 1.5) -> None:
+        self.ros, self.rosout, self.wait = ros, rosout, wait
+        self.failures: dict[str, str] = {}
+
+    def check(self, topics: Sequence[str], since: float, problem: str, msg: Any,
+              burst_limit: int = 3) -> None:
+        """After a refused ``msg`` (refused for ``problem``), published from ``since``."""
+        kind = problem.split(" (")[0]
+        if kind not in self.failures and not self.ros.spin_until(
+                lambda: self.rosout.naming(topics, since), self.wait):
+            self.failures[kind] = (
+                f"a message with {problem} on {topics[0]}: no WARN/ERROR naming the topic "
+                f"(the node logged {[t for at, t in self.rosout.lines if at >= since]}); "
+                f"message: {str(msg)[:400]}")
+        burst = self.rosout.naming(topics, since)
+        if len(burst) > burst_limit:
+            self.failures.setdefault(f"{kind}: per message", (
+                f"{len(burst)} lines for one burst of a message with {problem} on "
+                f"{topics[0]} (one line per message): {burst[:5]}"))
+
+    def assert_clean(self) -> None:
+        """Fail with every logging failure found (none: pass)."""
+        assert not self.failures, "refusals not logged as the contract says:\n" + \
+            "\n".join(f"- {text}" for text in self.failures.values())

@@ -25,6 +25,7 @@ import pytest
 from builtin_interfaces.msg import Time
 from fuzz_rig import (
     Outputs,
+    RefusalLog,
     Rosout,
     all_zero,
     answers,
@@ -120,6 +121,7 @@ def test_any_joint_state_is_survived_refused_as_the_contract_says_and_logged_onc
     rig = GeneratorRig(ros, kind)
     duplicate = ms.joint_state(ARM[:1] + ARM, [-2.8, *ARM_START])  # the report
     missing = ms.joint_state(ARM[1:], ARM_START[1:])
+    log = RefusalLog(ros, rig.rosout)
 
     @settings(max_examples=25)
     @given(msg=ms.joint_states(ARM, valid_position=lambda n: list(ARM_START[:n])))
@@ -136,15 +138,12 @@ def test_any_joint_state_is_survived_refused_as_the_contract_says_and_logged_onc
         last = rig.velocity.last()
         assert all_zero(last), (f"a JointState with {problem} was used: after "
                                 f"{GARBAGE_SECONDS} s of it the generator commands {last}")
-        assert ros.spin_until(lambda: rig.rosout.naming([STATE_TOPIC], started), 3.0), (
-            f"a JointState with {problem}: no WARN/ERROR naming {STATE_TOPIC} (it logged "
-            f"{[text for at, text in rig.rosout.lines if at >= started]})")
-        burst = rig.rosout.naming([STATE_TOPIC], started)
-        assert len(burst) <= LINES_PER_BURST, f"one line per message: {burst}"
+        log.check([STATE_TOPIC], started, problem, msg, LINES_PER_BURST)
 
     feed()
     assert rig.moves(), "after the garbage, a valid state did not move the generator again"
     assert answers(ros, "/generator")
+    log.assert_clean()
 
 
 def stamp_offset_state(offset: float | None, absolute: Time | None) -> JointState:
@@ -204,14 +203,13 @@ def refused_by_parser(text: str) -> str | None:
 def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
         ros: RosHarness, valid_model_dicts: list[dict[str, Any]]) -> None:
     rig = GeneratorRig(ros, "generator")
-    run_start = math.inf
+    log = RefusalLog(ros, rig.rosout)
 
     @settings(max_examples=25)
     @given(text=ms.model_texts(valid_model_dicts))
     @example(text=ms.HOSTILE_JSON[0])  # 100 000 nested arrays
     @example(text=ms.HOSTILE_JSON[3])  # a 401-digit integer
     def feed(text: str) -> None:
-        nonlocal run_start
         before = rig.node.model
         started = time.monotonic()
         reason = refused_by_parser(text)
@@ -220,13 +218,10 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
         rig.check_commands(started)
         assert rig.node.model is not None, "the generator lost its model"
         if reason is None:
-            run_start = math.inf
             return
-        run_start = min(run_start, started)
         assert rig.node.model is before, f"a model refused by the parser ({reason}) replaced " \
                                          "the last good one"
-        assert ros.spin_until(lambda: rig.rosout.naming([MODEL_TOPIC], run_start), 5.0), \
-            f"model text refused ({reason}): no WARN/ERROR naming {MODEL_TOPIC}"
+        log.check([MODEL_TOPIC], started, reason, text[:200])
 
     feed()
     rig.model.publish(String(data=arm_model_json()))
@@ -234,30 +229,24 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
                           and list(rig.node.model.names_) == ARM, 30)
     assert rig.moves(), "after the garbage, a valid model did not drive the generator"
     assert answers(ros, "/generator")
+    log.assert_clean()
 
 
 def test_any_goal_is_survived_and_a_malformed_one_refused_and_logged(ros: RosHarness) -> None:
     rig = GeneratorRig(ros, "generator")
-    run_start = math.inf
+    log = RefusalLog(ros, rig.rosout)
 
     @settings(max_examples=25)
     @given(msg=ms.float64_arrays(len(ARM)))
     @example(msg=Float64MultiArray(data=[math.nan] * len(ARM)))
     def feed(msg: Float64MultiArray) -> None:
-        nonlocal run_start
         started = time.monotonic()
         problem = ms.array_problem(msg, len(ARM))
         rig.goal.publish(msg)
         pump(ros, rig.publish_valid_state, 0.2)
         rig.check_commands(started)
-        if problem is None:
-            run_start = math.inf
-            return
-        run_start = min(run_start, started)
-        assert ros.spin_until(lambda: rig.rosout.naming(GOAL_TOPICS, run_start), 5.0), \
-            f"a goal of {problem}: no WARN/ERROR naming the goal topic"
-        burst = rig.rosout.naming(GOAL_TOPICS, started)
-        assert len(burst) <= LINES_PER_BURST, f"one line per message: {burst}"
+        if problem is not None:
+            log.check(GOAL_TOPICS, started, problem, msg, LINES_PER_BURST)
 
     feed()
     rig.goal.publish(Float64MultiArray(data=list(ARM_GOAL)))
@@ -265,3 +254,4 @@ def test_any_goal_is_survived_and_a_malformed_one_refused_and_logged(ros: RosHar
         rig.node._control.goal, ARM_GOAL), 30), "a valid goal after the garbage was not used"
     assert rig.moves()
     assert answers(ros, "/generator")
+    log.assert_clean()

@@ -23,7 +23,16 @@ from typing import Any
 import message_strategies as ms
 import pytest
 import test_teleop_assistance
-from fuzz_rig import Outputs, Rosout, all_zero, answers, check_bounded, pump, steady_stamp_publisher
+from fuzz_rig import (
+    Outputs,
+    RefusalLog,
+    Rosout,
+    all_zero,
+    answers,
+    check_bounded,
+    pump,
+    steady_stamp_publisher,
+)
 from geometry_msgs.msg import WrenchStamped
 from hypothesis import example, given, settings
 from rclpy.parameter import Parameter
@@ -65,6 +74,7 @@ class TeleopRig:
         self.ros = ros
         self.assistance = assistance
         self.rosout = Rosout(ros, "teleop_mapping")
+        self.log = RefusalLog(ros, self.rosout)
         self.command_limit = MAX_EFFORT if assistance else MAX_VELOCITY
         self.command = Outputs(ros, Float64MultiArray,
                                ASSIST_COMMAND_TOPIC if assistance else COMMAND_TOPIC,
@@ -140,11 +150,7 @@ class TeleopRig:
         assert all_zero(last) and all_zero(force), (
             f"{topic}: a message with {problem} was used: after {GARBAGE_SECONDS} s of it "
             f"the slave is commanded {last}, the master {force}")
-        assert self.ros.spin_until(lambda: self.rosout.naming([topic], started), 3.0), (
-            f"{topic}: a message with {problem}: no WARN/ERROR naming the topic (logged: "
-            f"{[text for at, text in self.rosout.lines if at >= started]})")
-        burst = self.rosout.naming([topic], started)
-        assert len(burst) <= LINES_PER_BURST, f"one line per message: {burst}"
+        self.log.check([topic], started, problem, msg, LINES_PER_BURST)
 
 
 STATE_CASES: dict[str, tuple[str, list[str], Callable[[int], list[float]]]] = {
@@ -169,6 +175,7 @@ def test_joint_mode_survives_any_joint_state_and_refuses_as_the_contract_says(
     feed()
     assert rig.tracks(), f"after the garbage, valid states: not tracking ({rig.node.hold_reason})"
     assert answers(ros, "/teleop_mapping")
+    rig.log.assert_clean()
 
 
 def test_joint_mode_survives_any_contact_wrench(ros: RosHarness) -> None:
@@ -182,6 +189,7 @@ def test_joint_mode_survives_any_contact_wrench(ros: RosHarness) -> None:
     feed()
     assert rig.tracks()
     assert answers(ros, "/teleop_mapping")
+    rig.log.assert_clean()
 
 
 def refused_by_parser(text: str) -> str | None:
@@ -214,9 +222,7 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
             return
         assert rig.node.assistance_model is before, \
             f"a model refused by the parser ({reason}) replaced the last good one"
-        assert ros.spin_until(lambda: rig.rosout.naming([MODEL_TOPIC], started), 3.0), (
-            f"model text refused ({reason}): no WARN/ERROR naming {MODEL_TOPIC} (logged: "
-            f"{[t for at, t in rig.rosout.lines if at >= started]})")
+        rig.log.check([MODEL_TOPIC], started, reason, text[:200])
 
     feed()
     if rig.assistance:
@@ -225,6 +231,7 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
             rig.node.assistance_model.names_) == ASSIST_SLAVE, 30)
     assert rig.tracks()
     assert answers(ros, "/teleop_mapping")
+    rig.log.assert_clean()
 
 
 def test_assistance_mode_survives_any_slave_state(ros: RosHarness) -> None:
@@ -239,4 +246,5 @@ def test_assistance_mode_survives_any_slave_state(ros: RosHarness) -> None:
     feed()
     assert rig.tracks()
     assert answers(ros, "/teleop_mapping")
+    rig.log.assert_clean()
 
