@@ -10,6 +10,7 @@ on top (the node is not wedged).
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -152,6 +153,10 @@ def steady_stamp_publisher(publish: Callable[[Any], None], msg: Any) -> Callable
     return again
 
 
+#: A line about a state's age (``… is 0.12 s old …``): not the reason a message was refused.
+AGE_LINE = re.compile(r"\d s old\b")
+
+
 class RefusalLog:
     """The logging half of the contract, checked for every refused example and reported
     at the end (:meth:`assert_clean`), so the safety properties (checked at once, each
@@ -159,7 +164,10 @@ class RefusalLog:
     (WARN/ERROR) with the topic name, and not once per message.
 
     Each kind of problem is waited for (``wait`` s) until it has failed once; later
-    examples of that kind are not waited for again."""
+    examples of that kind are not waited for again. Lines about a state's age do not count
+    as the refusal's line (the pause while hypothesis draws an example can let a state age
+    beyond its timeout: the node rightly says so, but that is not why it refused).
+    """
 
     def __init__(self, ros: RosHarness, rosout: Rosout, wait: float = 1.5) -> None:
         self.ros, self.rosout, self.wait = ros, rosout, wait
@@ -167,19 +175,27 @@ class RefusalLog:
 
     def check(self, topics: Sequence[str], since: float, problem: str, msg: Any,
               burst_limit: int = 3) -> None:
-        """After a refused ``msg`` (refused for ``problem``), published from ``since``."""
+        """After a refused ``msg`` (refused for ``problem``), published from ``since`` until
+        now: at least one line naming the topic (waited for), at most ``burst_limit``
+        lines naming it while it was published."""
+        until = time.monotonic()
+        burst = [text for at, text in self.rosout.lines
+                 if since <= at <= until and any(name in text for name in topics)]
         kind = problem.split(" (")[0]
         if kind not in self.failures and not self.ros.spin_until(
-                lambda: self.rosout.naming(topics, since), self.wait):
+                lambda: self.reasons(topics, since), self.wait):
             self.failures[kind] = (
                 f"a message with {problem} on {topics[0]}: no WARN/ERROR naming the topic "
                 f"(the node logged {[t for at, t in self.rosout.lines if at >= since]}); "
                 f"message: {str(msg)[:400]}")
-        burst = self.rosout.naming(topics, since)
         if len(burst) > burst_limit:
             self.failures.setdefault(f"{kind}: per message", (
                 f"{len(burst)} lines for one burst of a message with {problem} on "
                 f"{topics[0]} (one line per message): {burst[:5]}"))
+
+    def reasons(self, topics: Sequence[str], since: float) -> list[str]:
+        """Lines since ``since`` naming one of ``topics`` that are not about a state's age."""
+        return [text for text in self.rosout.naming(topics, since) if not AGE_LINE.search(text)]
 
     def assert_clean(self) -> None:
         """Fail with every logging failure found (none: pass)."""

@@ -150,6 +150,7 @@ class TeleopRig:
         assert all_zero(last) and all_zero(force), (
             f"{topic}: a message with {problem} was used: after {GARBAGE_SECONDS} s of it "
             f"the slave is commanded {last}, the master {force}")
+        self.paused.clear()  # valid inputs again while the log line is waited for
         self.log.check([topic], started, problem, msg, LINES_PER_BURST)
 
 
