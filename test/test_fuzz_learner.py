@@ -33,7 +33,8 @@ P = Parameter
 BAG = ROOT / "bags" / "arm_7dof"
 MCAP = (BAG / "arm_7dof.mcap").read_bytes()
 METADATA = (BAG / "metadata.yaml").read_text()
-#: s one fit may take before the call counts as never answered (a fit of a broken bag ends in well under 1 s, a full one in ~2 s).
+#: s one fit may take before the call counts as never answered (a broken bag fails in
+#: well under 1 s, a full fit takes ~2 s).
 ANSWER_TIMEOUT = 20.0
 
 
