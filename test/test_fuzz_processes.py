@@ -26,6 +26,7 @@ from typing import Any
 import message_strategies as ms
 import numpy as np
 import pytest
+import yaml
 from fuzz_rig import Outputs, answers, check_bounded
 from node_processes import ROOT
 from rclpy.node import Node
@@ -47,6 +48,9 @@ UPPER = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]
 TELEOP_COMMAND = "/slave/forward_velocity_controller/commands"
 SIM_JOINTS = ["j1", "j2", "j3"]
 EXAMPLES = 30
+#: config/scripted_human.yaml's parameters (the therapist on the Panda-like master).
+HUMAN_CONFIG = yaml.safe_load((ROOT / "config" / "scripted_human.yaml").read_text())[
+    "scripted_human"]["ros__parameters"]
 
 
 @dataclass
@@ -158,7 +162,7 @@ CASES = {
         _sim_valid, _sim_moves),
     "scripted_human": Case(
         "scripted_human", "scripted_human",
-        {"rate_hz": 100.0, "state_timeout": 0.1, "start_on_launch": True,
+        {**HUMAN_CONFIG, "rate_hz": 100.0, "state_timeout": 0.1, "start_on_launch": True,
          "max_effort": 50.0, "slave_joints": [""]},
         [{"topic": "/master/joint_states", "type": "joint_state", "joints": ARM}],
         [Output(Float64MultiArray, "/master/sim_robot/external_force", lambda m: m.data,
@@ -251,7 +255,7 @@ def test_the_learner_executable_answers_every_fit_on_a_broken_bag_and_then_fits(
     models: list[String] = []
     ros.node("model_listener").create_subscription(String, MODEL_TOPIC, models.append,
                                                    MODEL_QOS)
-    parameters = {"bag_paths": [str(bag)], "joints": ARM, "n_weights": 10}
+    parameters = {"bag_paths": [str(bag)], "joints": ARM, "n_weights": 10, "fit_on_start": False}
     node = NodeProcess("learner", parameters, tmp_path / "learner.log", env)
     try:
         assert answers(ros, "/learner", 60), node.describe_exit()
@@ -263,7 +267,8 @@ def test_the_learner_executable_answers_every_fit_on_a_broken_bag_and_then_fits(
         _alive(node, ros, "fits of a broken bag")
     finally:
         assert not stop_all([node])
-    good = NodeProcess("learner", {**parameters, "bag_paths": [str(ROOT / "bags" / "arm_7dof")]},
+    good = NodeProcess("learner", {**parameters, "fit_on_start": True,
+                                   "bag_paths": [str(ROOT / "bags" / "arm_7dof")]},
                        tmp_path / "learner_good.log", env)
     try:
         assert ros.spin_until(lambda: models, 60), good.describe_exit()
