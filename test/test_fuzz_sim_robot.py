@@ -6,8 +6,9 @@ external force); one node per test function.
 Properties (the inbound contract): the node survives every command; the state it publishes
 stays finite (joint mode: within ``position_lower`` / ``position_upper``, velocities within
 ``velocity_limits``; pose mode: a unit quaternion); a refused command is not taken (its
-counter does not move), is logged naming the topic and not once per message; a valid
-command afterwards is obeyed (the robot moves); its services answer.
+counter does not move), is logged naming the topic (each example follows valid commands,
+so each starts a refusal) and not once per message; a valid command afterwards is obeyed
+(the robot moves); its services answer.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ JOINTS = ["j1", "j2", "j3"]
 LOWER, UPPER, VELOCITY_LIMIT = [-1.0] * 3, [1.0] * 3, 1.0
 COMMAND_TOPIC, FORCE_TOPIC, STATE_TOPIC = "/fuzz/commands", "/sim_robot/external_force", \
     "/fuzz/state"
-GARBAGE_SECONDS, LINES_PER_BURST = 0.1, 3
+GARBAGE_SECONDS, VALID_SECONDS, LINES_PER_BURST = 0.1, 0.1, 3
 
 
 @dataclass(frozen=True)
@@ -152,6 +153,8 @@ def test_any_command_is_survived_and_a_refused_one_not_taken(ros: RosHarness,
     @settings(max_examples=15)
     @given(msg=spec.garbage)
     def feed(msg: Any) -> None:
+        # Each example from valid commands: a refusal run starts with it (and must be logged).
+        pump(ros, lambda: publisher.publish(spec.valid()), VALID_SECONDS)
         started = time.monotonic()
         taken = getattr(sim, spec.counter)
         pump(ros, lambda: publisher.publish(msg), GARBAGE_SECONDS)
