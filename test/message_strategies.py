@@ -379,14 +379,46 @@ def mutate(value: Any, draw: st.DrawFn) -> Any:
         st.floats(allow_nan=True, allow_infinity=True), st.integers(), st.text(max_size=5)))
 
 
+def with_huge_integer(data: dict[str, Any]) -> str:
+    """``data`` (a valid model's ``to_dict()``) as JSON with its first number (in key
+    order) replaced by a 401-digit integer: JSON parses it, the model builder's ``float``
+    raises OverflowError (the issue's report)."""
+
+    def replace(value: Any) -> tuple[Any, bool]:
+        if isinstance(value, dict):
+            out = dict(value)
+            for key in sorted(value):
+                out[key], done = replace(value[key])
+                if done:
+                    return out, True
+            return out, False
+        if isinstance(value, list):
+            items = list(value)
+            for at, item in enumerate(items):
+                items[at], done = replace(item)
+                if done:
+                    return items, True
+            return items, False
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return 10**401, True
+        return value, False
+
+    kept = {k: v for k, v in data.items() if k in ("type", "version", "n_dims")}
+    rest, _ = replace({k: v for k, v in data.items() if k not in kept})
+    return json.dumps({**kept, **rest})
+
+
 @st.composite
 def model_texts(draw: st.DrawFn, valid_dicts: Sequence[dict[str, Any]]) -> str:
     """Model JSON text: hostile JSON, random JSON values, a valid model (from
-    ``valid_dicts``, real fitted models' ``to_dict()``) with one to three fields mutated, or
-    its text truncated."""
-    kind = draw(st.sampled_from(["hostile", "random", "mutated", "mutated", "truncated"]))
+    ``valid_dicts``, real fitted models' ``to_dict()``) with one to three fields mutated, its
+    text truncated, or a 401-digit integer in its first number (:func:`with_huge_integer`)."""
+    kind = draw(st.sampled_from(["hostile", "random", "mutated", "mutated", "truncated",
+                                 "huge_integer"]))
     if kind == "hostile":
         return draw(st.sampled_from(HOSTILE_JSON))
+    if kind == "huge_integer":
+        return with_huge_integer(draw(st.sampled_from(list(valid_dicts))))
     if kind == "random":
         leaves = st.one_of(st.none(), st.booleans(), st.integers(), st.text(max_size=8),
                            st.floats(allow_nan=True, allow_infinity=True))

@@ -208,7 +208,7 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
     @settings(max_examples=25)
     @given(text=ms.model_texts(valid_model_dicts))
     @example(text=ms.HOSTILE_JSON[0])  # 100 000 nested arrays
-    @example(text=ms.HOSTILE_JSON[3])  # a 401-digit integer
+    @example(text=ms.with_huge_integer(valid_model_dicts[0]))  # a 401-digit integer
     def feed(text: str) -> None:
         before = rig.node.model
         started = time.monotonic()

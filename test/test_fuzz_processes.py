@@ -121,7 +121,8 @@ def _human_valid(node: Node) -> None:
 
 
 def _model_garbage() -> dict[str, Any]:
-    return {"topic": MODEL_TOPIC, "type": "model",
+    """Model texts on the model topic (fewer: a node dry-runs every model that parses)."""
+    return {"topic": MODEL_TOPIC, "type": "model", "examples": 15,
             "valid": [model_from_json(arm_model_json()).to_dict()]}
 
 

@@ -211,7 +211,7 @@ def test_any_model_text_is_survived_and_a_refused_one_keeps_the_last_good_model(
     @settings(max_examples=20)
     @given(text=ms.model_texts(dicts))
     @example(text=ms.HOSTILE_JSON[0])  # 100 000 nested arrays: RecursionError
-    @example(text=ms.HOSTILE_JSON[3])  # a 401-digit integer: OverflowError
+    @example(text=ms.with_huge_integer(dicts[0]))  # a 401-digit integer: OverflowError
     def feed(text: str) -> None:
         before = rig.node.assistance_model
         started = time.monotonic()
