@@ -1,0 +1,99 @@
+"""Fuzzing the generator's PoseStamped state input in-process (issue 19, item 2):
+``state_source pose`` with the Cartesian DMP of the bundled reach (x y z and the
+quaternion), commanding a TwistStamped; generated poses (NaN/inf/huge positions, unit,
+close-to-unit, near-zero, zero and non-finite quaternions, stamps anywhere).
+
+Properties (the inbound contract): the node survives every pose; every twist it publishes
+is finite with a linear speed within ``max_velocity``; a pose the contract refuses
+(non-finite, or a quaternion near zero) makes it hold zero once the last good state is
+older than ``state_timeout``, and is logged naming the topic, not once per message; a
+valid pose afterwards moves it again; its services answer.
+"""
+
+from __future__ import annotations
+
+import time
+
+import message_strategies as ms
+import numpy as np
+from fuzz_rig import Outputs, RefusalLog, Rosout, all_zero, answers, pump, steady_stamp_publisher
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from hypothesis import example, given, settings
+from rclpy.parameter import Parameter
+from std_msgs.msg import String
+from test_nodes import reach_model_json
+
+from lfd_ros.nodes.generator import GeneratorNode
+from lfd_ros.nodes.harness import RosHarness
+from lfd_ros.nodes.qos import MODEL_QOS
+
+P = Parameter
+STATE_TOPIC, TWIST_TOPIC = "/end_effector/pose", "/servo_node/delta_twist_cmds"
+START = [0.30, 0.30, 0.25, 0.0, 0.0, float(np.sin(0.3)), float(np.cos(0.3))]
+MAX_SPEED = 0.5
+GARBAGE_SECONDS, VALID_SECONDS, LINES_PER_BURST = 0.2, 0.15, 3
+
+
+def pose(values: list[float]) -> PoseStamped:
+    """A PoseStamped of x y z qx qy qz qw, stamped now."""
+    msg = PoseStamped()
+    msg.header.stamp = ms.stamp_now()
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = values
+    return msg
+
+
+def twist_values(msg: TwistStamped) -> list[float]:
+    return ms.twist_values(msg)
+
+
+def test_any_pose_state_is_survived_and_refused_as_the_contract_says(ros: RosHarness) -> None:
+    twists = Outputs(ros, TwistStamped, TWIST_TOPIC, twist_values)
+    rosout = Rosout(ros, "generator")
+    log = RefusalLog(ros, rosout)
+    source = ros.node("fuzz_source")
+    state = source.create_publisher(PoseStamped, STATE_TOPIC, 10)
+    source.create_publisher(String, "/learner/model", MODEL_QOS).publish(
+        String(data=reach_model_json()))
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        P("rate_hz", value=100.0), P("state_source", value="pose"),
+        P("state_topic", value=STATE_TOPIC), P("outputs", value=["twist"]),
+        P("max_velocity", value=[MAX_SPEED]), P("state_timeout", value=0.1)])
+
+    def moves() -> bool:
+        since = time.monotonic()
+        deadline = since + 30.0
+        while time.monotonic() < deadline:
+            pump(ros, lambda: state.publish(pose(START)), 0.1)
+            values = twists.since(since)
+            if values.size and np.abs(values[-1]).max() > 0:
+                return True
+        return False
+
+    assert ros.spin_until(lambda: generator.model is not None, 90)
+    assert moves(), "the generator never moved on a valid pose"
+
+    @settings(max_examples=20)
+    @given(msg=ms.pose_stampeds(near=START[:3]))
+    @example(msg=pose([*START[:3], 1e-300, 0.0, 0.0, 1e-300]))  # a quaternion near zero
+    def feed(msg: PoseStamped) -> None:
+        pump(ros, lambda: state.publish(pose(START)), VALID_SECONDS)
+        started = time.monotonic()
+        pump(ros, steady_stamp_publisher(state.publish, msg), GARBAGE_SECONDS)
+        values = twists.since(started)
+        if values.size:
+            assert np.isfinite(values).all(), f"a non-finite twist: {values}"
+            speeds = np.linalg.norm(values[:, :3], axis=1)
+            assert (speeds <= MAX_SPEED * (1 + 1e-9)).all(), f"speed {speeds.max()} m/s"
+        problem = ms.pose_problem(msg)
+        if problem is None:
+            return
+        last = twists.last()
+        assert all_zero(last), (f"a pose with {problem} was used: after {GARBAGE_SECONDS} s "
+                                f"of it the generator commands {last}")
+        log.check([STATE_TOPIC], started, problem, msg, LINES_PER_BURST)
+
+    feed()
+    assert moves(), "after the garbage, a valid pose did not move the generator again"
+    assert answers(ros, "/generator")
+    log.assert_clean()
