@@ -29,6 +29,7 @@ import pytest
 import yaml
 from fuzz_rig import Outputs, answers, check_bounded
 from node_processes import ROOT
+from rcl_interfaces.srv import ListParameters
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -187,11 +188,26 @@ def _publish_garbage(env: dict[str, str], spec: dict[str, Any], ros: RosHarness)
 
 
 def _start(case: Case, ros: RosHarness, env: dict[str, str], log: Path) -> NodeProcess:
+    """Start the executable and wait until its parameter services are up (or it died);
+    with a model topic, until its subscription is matched and 2 s more, so the latched
+    sample has reached it."""
     node = NodeProcess(case.executable, case.parameters, log, env)
-    assert answers(ros, f"/{case.node_name}", 60), node.describe_exit()
+    probe = next((n for n in ros.nodes if n.get_name() == "start_probe"), None) \
+        or ros.node("start_probe")
+    client = probe.create_client(ListParameters, f"/{case.node_name}/list_parameters")
+    try:
+        ros.spin_until(lambda: node.returncode is not None or client.service_is_ready(), 60)
+    finally:
+        probe.destroy_client(client)
+    assert node.returncode is None and answers(ros, f"/{case.node_name}", 30), \
+        node.describe_exit()
     if case.lifecycle:
         assert ros.change_state(f"/{case.node_name}", "configure") is True, node.describe_exit()
         assert ros.change_state(f"/{case.node_name}", "activate") is True, node.describe_exit()
+    if case.model_topic:
+        assert ros.spin_until(lambda: node.returncode is not None
+                              or probe.count_subscribers(MODEL_TOPIC) > 0, 30)
+        ros.spin_for(2.0)
     return node
 
 
@@ -213,14 +229,15 @@ def test_the_executable_survives_generated_garbage_and_then_works(
             [sys.executable, str(PUBLISHER), json.dumps({"mode": "latched",
                                                          "topic": MODEL_TOPIC, "hostile": 0})],
             cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        graph = ros.node("latched_probe")
+        assert ros.spin_until(lambda: graph.count_publishers(MODEL_TOPIC) > 0, 60), \
+            "the latched garbage publisher did not come up"
     node = _start(case, ros, env, tmp_path / "first.log")
     try:
         if latched is not None:
-            ros.spin_for(2.0)
             _alive(node, ros, "a hostile model JSON latched on the model topic")
             stop_all([node])
             node = _start(case, ros, env, tmp_path / "restarted.log")
-            ros.spin_for(2.0)
             _alive(node, ros, "a restart with the hostile model JSON still latched")
         for spec in case.garbage + ([_model_garbage()] if case.model_topic else []):
             _publish_garbage(env, spec, ros)
