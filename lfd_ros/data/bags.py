@@ -127,14 +127,16 @@ def find_bags(path: PathLike) -> list[Path]:
 
 
 #: What reading a truncated or corrupt bag raises: rosbags' own errors, its decompressors'
-#: (zstd, lz4: RuntimeError), sqlite3/apsw for .db3, the OS, and the value, index, struct
-#: and overflow errors of parsing cut or overwritten records (found by fuzzing the bundled
-#: bags). Anything else is a bug and is not reported as a bad bag.
+#: (zstd, lz4: RuntimeError), sqlite3/apsw for .db3, the OS, the value, index, struct
+#: and overflow errors of parsing cut or overwritten records, and the memory error of an
+#: overwritten length that asks for petabytes (found by fuzzing the bundled bags). Anything
+#: else is a bug and is not reported as a bad bag.
 BAG_READ_ERRORS: tuple[type[BaseException], ...] = (
     AnyReaderError, Ros1ReaderError, Ros2ReaderError, SerdeError, TypesysError,
     # the zstd module and apsw as rosbags imports them (rosbags is pinned to 0.11)
     storage_mcap.zstd.ZstdError, storage_sqlite3.apsw.Error, RuntimeError, sqlite3.Error,
-    OSError, EOFError, struct.error,    ValueError, IndexError, KeyError, OverflowError,
+    OSError, EOFError, struct.error, ValueError, IndexError, KeyError, OverflowError,
+    MemoryError,
 )
 
 @contextmanager

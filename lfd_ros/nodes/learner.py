@@ -148,6 +148,10 @@ class LearnerNode(Node):
         except (LfdError, ValueError, OSError) as err:
             self.get_logger().error(f"fit failed: {err}")
             return False, str(err)
+        except Exception as err:  # ~/fit is answered whatever a reader or a fit raises
+            reason = f"{type(err).__name__}: {err}"
+            self.get_logger().error(f"fit failed: {reason}")
+            return False, reason
         self.last_result = result
         self._publisher.publish(String(data=text))
         details = result.summary()

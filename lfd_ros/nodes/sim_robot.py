@@ -471,9 +471,14 @@ class SimRobotNode(Node):
             velocity = np.clip(self.command, -self._vmax, self._vmax)
             self.state = np.clip(self.state + velocity * duration, self._lower, self._upper)
         else:
-            self.state[:3] += self.command[:3] * duration
+            position = self.state[:3] + self.command[:3] * duration
             turn = quaternion.exp(0.5 * self.command[3:] * duration)
-            self.state[3:] = quaternion.normalize(quaternion.multiply(turn, self.state[3:]))
+            orientation = quaternion.normalize(quaternion.multiply(turn, self.state[3:]))
+            finite = bool(np.isfinite(position).all() and np.isfinite(orientation).all())
+            self._log.update("overflow", None if finite else (
+                "twist ignored: it carries the pose beyond finite values"), "error")
+            if finite:  # a twist of 1e308 m/s would leave a NaN pose: the state stays
+                self.state[:3], self.state[3:] = position, orientation
 
     def _push(self, start: float, end: float) -> None:
         """Effort interface: step the mass–damper from ``start`` to ``end`` (monotonic s)
