@@ -23,24 +23,24 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from lfd_ros.nodes.harness import RosHarness
 
 #: ``rcl_interfaces/Log`` levels.
-WARN = 30
+INFO, WARN = 20, 30
 #: Subscribes to /rosout as a logging tool does (rclpy publishes it reliable, latched).
 ROSOUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
 
 class Rosout:
-    """WARN and ERROR lines of the node ``node_name`` on ``/rosout``, with their arrival
-    (``time.monotonic``, s)."""
+    """The lines of the node ``node_name`` on ``/rosout`` at ``level`` or above (WARN and
+    ERROR by default), with their arrival (``time.monotonic``, s)."""
 
-    def __init__(self, ros: RosHarness, node_name: str) -> None:
-        self.node_name = node_name
+    def __init__(self, ros: RosHarness, node_name: str, level: int = WARN) -> None:
+        self.node_name, self.level = node_name, level
         self.lines: list[tuple[float, str]] = []
-        self._node = ros.node(f"rosout_reader_{node_name.replace('/', '_')}")
+        self._node = ros.node(f"rosout_reader_{level}_{node_name.replace('/', '_')}")
         self._node.create_subscription(Log, "/rosout", self._take, ROSOUT_QOS)
 
     def _take(self, msg: Log) -> None:
-        if msg.level >= WARN and msg.name.split(".")[-1] == self.node_name:
+        if msg.level >= self.level and msg.name.split(".")[-1] == self.node_name:
             self.lines.append((time.monotonic(), msg.msg))
 
     def naming(self, names: Sequence[str], since: float = -math.inf) -> list[str]:

@@ -24,6 +24,7 @@ import message_strategies as ms
 import pytest
 import test_teleop_assistance
 from fuzz_rig import (
+    INFO,
     Outputs,
     RefusalLog,
     Rosout,
@@ -74,6 +75,7 @@ class TeleopRig:
         self.ros = ros
         self.assistance = assistance
         self.rosout = Rosout(ros, "teleop_mapping")
+        self.info = Rosout(ros, "teleop_mapping", level=INFO)
         self.log = RefusalLog(ros, self.rosout)
         self.command_limit = MAX_EFFORT if assistance else MAX_VELOCITY
         self.command = Outputs(ros, Float64MultiArray,
@@ -105,6 +107,10 @@ class TeleopRig:
                 contact_effort_matrix=[0.01] * 36, assistance_model_topic=MODEL_TOPIC)
         self.node = ros.add(TeleopMappingNode, parameter_overrides=parameters)
         source.create_timer(0.01, self._publish_valid)
+        # The model topic is received in a child process: fuzz it once that is subscribed
+        # (a depth-1 topic's newest message supersedes the ones before it).
+        assert ros.spin_until(lambda: self.info.naming([f"models from topic {MODEL_TOPIC}"]),
+                              60)
         if assistance:
             assert ros.spin_until(lambda: self.node.assistance_model is not None, 60)
             assert ros.call(ros.node("assist_starter"), Trigger,

@@ -73,6 +73,8 @@ class ModelIntake(Generic[Prepared]):
     ----------
     origin : str
         ``topic <name>``, how the log lines name the source.
+    ready : bool
+        The child is subscribed: models published from now on reach it (logged once).
     received : int
         Frames the child has sent (models and refusals).
     superseded : int
@@ -87,6 +89,7 @@ class ModelIntake(Generic[Prepared]):
         resolved = node.resolve_topic_name(topic)
         self.origin = f"topic {topic}"
         self.received = self.superseded = 0
+        self.ready = False
         self._ready: Prepared | None = None
         self._lock = threading.Lock()
         self.wants_state = False
@@ -157,6 +160,8 @@ class ModelIntake(Generic[Prepared]):
                 return
             kind, payload = frame
             if kind == "ready":
+                self.ready = True
+                self._logger.info(f"model receiver ready: models from {self.origin}")
                 continue
             self.received += 1
             if kind == "refused":
