@@ -623,6 +623,11 @@ def measure_recording(rate: float, seconds: float, repeats: int, log_dir: Path
                 for phase in ("idle", "recording", "after stop"):
                     if phase == "recording":
                         started = ros.call(helper, Trigger, "/teleop_mapping/record/start")
+                        while (started is not None and not started.success
+                               and started.message.startswith("not ready")):
+                            paced.run(0.2, step)  # the recorder's subscriptions matching
+                            started = ros.call(helper, Trigger,
+                                               "/teleop_mapping/record/start")
                         if started is None or not started.success:
                             raise RuntimeError(f"record/start: {started}")
                         first = published[0]

@@ -281,7 +281,11 @@ def test_the_learner_executable_answers_every_fit_on_a_broken_bag_and_then_fits(
         for attempt in range(3):
             response = ros.call(client, Trigger, "/learner/fit", timeout=30)
             assert response is not None, f"~/fit {attempt} on a broken bag: no answer"
-            assert not response.success and str(bag) in response.message, response.message
+            if response.success:  # its chunks are whole: read up to them, said in the log
+                log = (tmp_path / "learner.log").read_text()
+                assert "TruncatedBagWarning" in log and str(bag) in log, log[-2000:]
+            else:
+                assert str(bag) in response.message, response.message
         _alive(node, ros, "fits of a broken bag")
     finally:
         assert not stop_all([node])

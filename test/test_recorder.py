@@ -22,7 +22,7 @@ import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import pytest
 from node_processes import ROOT, start, stop
@@ -108,6 +108,21 @@ def logged_counts(output: str, path: Path) -> dict[str, int]:
     raise AssertionError(f"no 'recording written to {path}' line in:\n{output}")
 
 
+def record_start(harness: RosHarness, client: Any) -> tuple[int, Any]:
+    """``~/record/start`` until it succeeds (it refuses while the recorder's subscriptions
+    are still being matched): the last request's time (ns) and its answer."""
+    deadline = time.monotonic() + 60.0
+    while True:
+        sent = time.time_ns()
+        started = harness.call(client, Trigger, "/teleop_mapping/record/start")
+        assert started is not None, "~/record/start was not answered"
+        if started.success or time.monotonic() > deadline:
+            assert started.success, started
+            return sent, started
+        assert started.message.startswith("not ready"), started
+        harness.spin_for(0.2)
+
+
 def record(tmp_path: Path, seconds: list[float], end: signal.Signals,
            end_after_stop: bool) -> Session:
     """Recordings of ``seconds`` each; ``end`` is sent to teleop_mapping 0.025 s after the
@@ -140,10 +155,8 @@ def record(tmp_path: Path, seconds: list[float], end: signal.Signals,
             harness.spin_for(1.0)  # the recorder's subscriptions matched like the loop's
             for number, duration in enumerate(seconds):
                 last = number == len(seconds) - 1
-                start_sent = time.time_ns()
-                started = harness.call(client, Trigger, "/teleop_mapping/record/start")
+                start_sent, started = record_start(harness, client)
                 start_answered = time.time_ns()
-                assert started is not None and started.success, started
                 harness.spin_for(duration)
                 if last and not end_after_stop:
                     teleop.send_signal(end)

@@ -28,6 +28,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
+from test_recorder import record_start
 
 from lfd_ros.control.coupling import CouplingSettings
 from lfd_ros.control.mapping import JointMapping
@@ -330,9 +331,9 @@ def test_a_recording_round_trips_through_read_demonstrations_and_lfd_fit(
         record_directory=str(tmp_path / "demos")))
     helper = ros.node("client")
     assert ros.spin_until(lambda: teleop.status == "tracking", timeout=60)
-    response = ros.call(helper, Trigger, "/teleop_mapping/record/start")
-    assert response.success, response.message
-    assert not ros.call(helper, Trigger, "/teleop_mapping/record/start").success  # one at a time
+    _, response = record_start(ros, helper)  # once the recorder hears both arms
+    again = ros.call(helper, Trigger, "/teleop_mapping/record/start")
+    assert not again.success and "already recording" in again.message  # one at a time
     master.started, master.positions = time.monotonic(), reach
     ros.spin_for(motion_s + 0.3)
     stopped = ros.call(helper, Trigger, "/teleop_mapping/record/stop")

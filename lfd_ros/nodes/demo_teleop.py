@@ -210,8 +210,9 @@ class _Session:
         raise ScenarioFailedError(f"{what}: not within {timeout:g} s")
 
     def call(self, service: str, request: Any = None, kind: Any = Trigger,
-             timeout: float = 20.0) -> Any:
-        """Call ``service`` and wait for the response (raises on timeout or refusal)."""
+             timeout: float = 20.0, accept: bool = False) -> Any:
+        """Call ``service`` and wait for the response (raises on timeout, and on a refusal
+        unless ``accept``)."""
         client = self._clients.get(service)
         if client is None:
             client = self._clients[service] = self.node.create_client(kind, service)
@@ -219,7 +220,7 @@ class _Session:
         future = client.call_async(request if request is not None else kind.Request())
         self.wait(future.done, timeout, f"the response of {service}")
         response = future.result()
-        if kind is Trigger and not response.success:
+        if kind is Trigger and not response.success and not accept:
             raise ScenarioFailedError(f"{service} refused: {response.message}")
         return response
 
@@ -250,6 +251,20 @@ def _to_start(session: _Session, sims: Sequence[str]) -> None:
                  20.0, "the slave back at its start after the reset")
 
 
+def _start_recording(session: _Session, timeout: float = 30.0) -> Path:
+    """``~/record/start`` until it succeeds: it refuses ("not ready") while the recorder's
+    subscriptions have not yet had a message from both arms."""
+    deadline = time.monotonic() + timeout
+    while True:
+        response = session.call("/teleop_mapping/record/start", kind=Trigger, accept=True)
+        if response.success:
+            return Path(response.message)
+        if not response.message.startswith("not ready") or time.monotonic() > deadline:
+            raise ScenarioFailedError(f"/teleop_mapping/record/start refused: "
+                                      f"{response.message}")
+        session.spin_for(0.2)
+
+
 def _record_demonstrations(session: _Session, say: Callable[[str], None]) -> list[Path]:
     duration = WAYPOINT_TIMES[-1] + 0.5
     paths = []
@@ -257,7 +272,7 @@ def _record_demonstrations(session: _Session, say: Callable[[str], None]) -> lis
         _to_start(session, ("master_sim", "slave_sim"))
         session.call("/teleop_mapping/enable")
         session.spin_for(0.3)  # the PID settles on the reset arms
-        path = Path(session.call("/teleop_mapping/record/start").message)
+        path = _start_recording(session)
         session.call("/therapist/start")
         session.call("/child/start")
         session.spin_for(duration)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import threading
+import warnings
 from typing import Any
 
 from rclpy.node import Node
@@ -143,7 +144,11 @@ class LearnerNode(Node):
         """Fit with the current parameters and publish; ``(success, summary or reason)``.
         Runs in the calling thread."""
         try:
-            result = fit(self._config())
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                result = fit(self._config())
+            for warning in caught:  # e.g. a cut bag read up to its last chunk
+                self.get_logger().warning(f"{warning.category.__name__}: {warning.message}")
             text = model_to_json(result.model)
         except (LfdError, ValueError, OSError) as err:
             self.get_logger().error(f"fit failed: {err}")

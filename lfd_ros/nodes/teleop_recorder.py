@@ -161,6 +161,8 @@ class DemonstrationRecorder:
                          context=parent.context, use_global_arguments=False,
                          start_parameter_services=False)
         self._subscriptions: dict[str, tuple[Any, bool]] = {}
+        #: Topics the subscriptions have had a message from since they were made.
+        self._heard: set[str] = set()
         for topic in self._topics:
             self._subscribe(topic, reliable=True)
         self._executor = SingleThreadedExecutor(context=parent.context)
@@ -196,6 +198,7 @@ class DemonstrationRecorder:
                                    throttle_duration_sec=1.0)
 
     def _subscribe(self, topic: RecordedTopic, reliable: bool) -> None:
+        self._heard.discard(topic.name)
         previous = self._subscriptions.pop(topic.name, None)
         if previous is not None:
             self.node.destroy_subscription(previous[0])
@@ -232,6 +235,7 @@ class DemonstrationRecorder:
 
     def _on_message(self, topic: RecordedTopic, data: bytes, info: Any) -> None:
         """A state message (recorder thread): into the bag when published in the window."""
+        self._heard.add(topic.name)
         window = self._window
         if window is None or len(data) < 12:  # 12: the encapsulation and the stamp
             return
@@ -257,7 +261,9 @@ class DemonstrationRecorder:
         Raises
         ------
         RuntimeError
-            A recording is already running.
+            A recording is already running, or a recorded topic has publishers none of
+            whose messages has reached the recorder yet (starting then would lose the
+            first messages: call again).
         FileExistsError
             A bag of that name exists.
         """
@@ -272,6 +278,12 @@ class DemonstrationRecorder:
         if path.exists() or (folder / ".writing" / stem).exists():
             raise FileExistsError(f"{path} exists")
         self._match_publishers()
+        unmatched = [topic.name for topic in self._topics if topic.name not in self._heard
+                     and self.node.count_publishers(topic.name) > 0]
+        if unmatched:  # the publishers are known, but nothing has reached the recorder yet
+            raise RuntimeError(f"not ready: no message from {', '.join(unmatched)} has "
+                               "reached the recorder yet (its subscriptions are still being "
+                               "matched); call ~/record/start again")
         stream = BagStream(path, self._written)
         start_ns = time.time_ns()
         stream.put_message(MARKER_TOPIC, conv.BOOL, start_ns * 1e-9,
