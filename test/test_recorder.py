@@ -29,6 +29,7 @@ from node_processes import ROOT, start, stop
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
+from test_generator_inbound import Rosout
 
 from lfd_ros.cli import main
 from lfd_ros.data import bags
@@ -308,13 +309,17 @@ def test_lfd_inspect_and_fit_read_a_cut_bag_and_print_the_warning(
 def test_the_learner_fits_from_a_cut_bag(cut_bags: list[tuple[Path, int]],
                                          ros: RosHarness) -> None:
     folder, _ = cut_bags[0]
-    with pytest.warns(bags.TruncatedBagWarning):
-        learner = ros.add(LearnerNode, parameter_overrides=[
-            Parameter("bag_paths", value=[str(folder)]), Parameter("topic", value=MASTER),
-            Parameter("joints", value=MASTER_JOINTS), Parameter("split", value="none"),
-            Parameter("model_type", value="dmp")])
-        received: list[String] = []
-        ros.node("model_listener").create_subscription(String, "/learner/model",
-                                                       received.append, MODEL_QOS)
-        assert ros.spin_until(lambda: bool(received) and not learner.busy, 120)
+    log = Rosout(ros, "learner")
+    learner = ros.add(LearnerNode, parameter_overrides=[
+        Parameter("bag_paths", value=[str(folder)]), Parameter("topic", value=MASTER),
+        Parameter("joints", value=MASTER_JOINTS), Parameter("split", value="none"),
+        Parameter("model_type", value="dmp")])
+    received: list[String] = []
+    ros.node("model_listener").create_subscription(String, "/learner/model",
+                                                   received.append, MODEL_QOS)
+    assert ros.spin_until(lambda: bool(received) and not learner.busy, 120)
+    # the recovery is said on the learner's log, naming the bag and what was recovered
+    assert ros.spin_until(lambda: log.matching("TruncatedBagWarning"), 10)
+    warning = log.matching("TruncatedBagWarning")[0]
+    assert str(folder) in warning and re.search(r"recovered \d+ messages", warning), warning
     assert learner.last_result is not None
