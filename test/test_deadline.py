@@ -76,10 +76,10 @@ def test_the_loop_drives_the_generator_and_serves_the_other_callbacks(ros: RosHa
     loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
     publisher = ros.node("model_source").create_publisher(String, "/learner/model", MODEL_QOS)
     publisher.publish(String(data=arm_model_json()))
-    # The executor alone no longer ticks the generator: its model arrives, nothing is sent.
-    assert ros.spin_until(lambda: generator.model is not None, 30)
-    ros.spin_for(0.3)
-    assert not commands.messages and generator.mode == "idle"
+    # The executor alone no longer ticks the generator: nothing is sent (and the model,
+    # installed by a tick, is not installed either).
+    ros.spin_for(3.0)
+    assert not commands.messages and generator.mode == "idle" and generator.model is None
     # The loop ticks it; the simulator's timer and the command subscription are served by
     # the executor between the ticks.
     assert loop.spin_until(lambda: generator.mode == "done", 60)
