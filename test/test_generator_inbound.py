@@ -13,7 +13,7 @@ import pytest
 import yaml
 from rcl_interfaces.msg import Log
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from test_generator_inputs import moving_generator
@@ -32,7 +32,10 @@ class Rosout:
 
     def __init__(self, ros: RosHarness, node_name: str) -> None:
         self.lines: list[tuple[float, str]] = []
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # /rosout is latched (transient local, depth 1000): a reader matched late, on a busy
+        # machine, still gets the lines logged before.
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
         def take(msg: Log) -> None:
             if msg.name == node_name:

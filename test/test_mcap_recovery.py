@@ -13,7 +13,7 @@ import zlib
 from pathlib import Path
 
 import pytest
-from backports import zstd
+from rosbags.rosbag2.storage_mcap import zstd  # rosbags' own decompressor
 from rosbags.typesys import Stores, get_typestore
 
 from lfd_ros.data import bags

@@ -23,10 +23,8 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-try:
-    from compression import zstd  # Python 3.14
-except ImportError:  # pragma: no cover - the Python of the venv decides
-    from backports import zstd  # type: ignore[no-redef]
+# The chunk decompressors rosbags itself reads MCAP with (its own dependencies).
+from rosbags.rosbag2 import storage_mcap
 
 __all__ = [
     "MAGIC",
@@ -193,11 +191,9 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     if compression == "":
         return data
     if compression == "zstd":
-        return zstd.decompress(data)
+        return bytes(storage_mcap.zstd.decompress(data))
     if compression == "lz4":
-        import lz4.frame  # rosbags' dependency
-
-        return bytes(lz4.frame.decompress(data))
+        return bytes(storage_mcap.lz4_decompress(data))
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
@@ -314,7 +310,7 @@ def recover_mcap(path: str | Path) -> RecoveredMcap:
                 scan.chunk(body)
             else:
                 scan.data_record(opcode, body)
-        except (_CutError, UnicodeDecodeError, ValueError, zstd.ZstdError) as err:
+        except (_CutError, UnicodeDecodeError, ValueError, storage_mcap.zstd.ZstdError) as err:
             result.lost = f"{_describe_cut(data, at)}: {err}"
             return result
         at = len(MAGIC) + end
