@@ -39,12 +39,15 @@ HOSTILE = {
 def test_hostile_model_json_is_refused_and_a_restarted_node_survives_it_again(
     ros: RosHarness, kind: str,
 ) -> None:
-    log = Rosout(ros, "teleop_mapping")
+    # A name of its own: rclpy's /rosout routes a logger by node name, and one process
+    # has had other nodes called teleop_mapping in other contexts by now.
+    name = f"teleop_hostile_{sorted(HOSTILE).index(kind)}"
+    log = Rosout(ros, name)
     publisher = ros.node("hostile").create_publisher(String, "/learner/model", MODEL_QOS)
     publisher.publish(String(data=HOSTILE[kind]))  # latched: every new node gets it
     for _ in range(2):  # the node, then a restarted one receiving the same text
         since = time.monotonic()
-        teleop = ros.add(TeleopMappingNode, parameter_overrides=teleop_parameters(
+        teleop = ros.add(TeleopMappingNode, name, parameter_overrides=teleop_parameters(
             mode="assistance", start_enabled=False))
         assert ros.spin_until(lambda since=since: log.matching("rejected a model",
                                                                since), 30)
