@@ -32,7 +32,12 @@ joints × 500 Hz, median of 3.
 on its deadline loop driving the simulator with a slow DMP while another process publishes
 a DMP with 10⁶ weights per joint (~139 MB of JSON) on its model topic; the tick-to-tick
 gaps from that publisher's start until the large model is installed (p50, p99, max, how
-many exceed two periods) and how long it took.
+many exceed two periods) and how long it took; beside them, in the same seconds, the gaps of
+a plain Python loop at the same rate in a process of its own (what the machine allows any
+process meanwhile: the publisher's start and send compete for the 2 cores). All processes
+run Fast DDS on UDPv4, as the executables do (``configure_transport``; on Fast DDS's default
+shared memory a 136 MB message between two other processes once blocked the generator's
+``publish()`` 0.34 s, docs/transport.md).
 
 ``compare`` (alone with ``--quick``: 3 repeats × 3 s): the tick inside the running node
 (500 Hz on its deadline loop, the simulator's state at 1 kHz) against the same control step
@@ -47,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import os
 import signal
 import subprocess
@@ -71,6 +77,10 @@ def _root() -> Path:
 
 ROOT = _root()
 sys.path.insert(0, str(ROOT))
+
+from lfd_ros.nodes.runner import configure_transport  # noqa: E402
+
+configure_transport()  # the executables' transport (UDPv4), for this process and its children
 
 from rclpy.logging import LoggingSeverity  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -107,6 +117,39 @@ def plain_loop(rate: float, seconds: float) -> np.ndarray:
     return wakes
 
 
+#: A plain absolute-deadline loop in a process of its own (``python -c PEER_LOOP RATE``): it
+#: ticks until SIGTERM, then prints its wake times (``time.monotonic``, the clock the
+#: generator's tick times use, system-wide) as JSON. The machine's own gaps, in the
+#: same seconds as the node's.
+PEER_LOOP = """
+import json, signal, sys, time
+period = 1.0 / float(sys.argv[1])
+signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+wakes = []
+try:
+    deadline = time.monotonic()
+    while True:
+        deadline = max(deadline + period, time.monotonic() - period)
+        delay = deadline - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        wakes.append(time.monotonic())
+finally:
+    print(json.dumps(wakes), flush=True)
+"""
+
+
+def _start_peer(rate: float) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-c", PEER_LOOP, str(rate)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def _peer_wakes(peer: subprocess.Popen[str]) -> np.ndarray:
+    peer.terminate()
+    output, _ = peer.communicate(timeout=30)
+    return np.array(json.loads(output))
+
+
 def _start_simulator(domain: int) -> subprocess.Popen[bytes]:
     """A sim_robot process at 1 kHz in ``domain`` (the state the generator takes)."""
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONPATH": str(ROOT)}
@@ -115,10 +158,14 @@ def _start_simulator(domain: int) -> subprocess.Popen[bytes]:
          "-p", "rate_hz:=1000.0"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _generator(ros: RosHarness, rate: float, model_json: str) -> GeneratorNode:
-    """A generator at ``rate`` Hz in ``ros`` with the benchmark's model accepted."""
-    generator = ros.add(GeneratorNode, parameter_overrides=[
-        Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])])
+def _generator(ros: RosHarness, rate: float, model_json: str,
+               max_model_bytes: int | None = None) -> GeneratorNode:
+    """A generator at ``rate`` Hz in ``ros`` with the benchmark's model accepted (models
+    up to ``max_model_bytes`` on its topic; None: the default)."""
+    overrides = [Parameter("rate_hz", value=rate), Parameter("max_velocity", value=[2.0])]
+    if max_model_bytes is not None:
+        overrides.append(Parameter("max_model_bytes", value=max_model_bytes))
+    generator = ros.add(GeneratorNode, parameter_overrides=overrides)
     generator.get_logger().set_level(LoggingSeverity.WARN)  # no "motion done" lines
     generator._accept_model(model_from_json(model_json), "benchmark")
     return generator
@@ -267,8 +314,6 @@ def large_dmp_json(n_weights: int, slow_down: float = 1.0) -> str:
     """The 7-joint arm DMP with ``n_weights`` RBFs per joint (the 50 fitted weights
     interpolated; 10⁶ gives ~139 MB of JSON), its duration ``slow_down`` × the
     demonstrated one."""
-    import json
-
     from lfd_ros.models.serialization import model_to_dict
 
     data = model_to_dict(fit(FitConfig(bags=(str(ROOT / "bags/arm_7dof"),), joints=tuple(ARM),
@@ -300,13 +345,16 @@ def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     try:
         with RosHarness(domain_id=domain) as ros:
-            generator = _generator(ros, rate, large_dmp_json(30, slow_down=40.0))
+            generator = _generator(ros, rate, large_dmp_json(30, slow_down=40.0),
+                                   max_model_bytes=2 * large_file.stat().st_size)
             loop = DeadlineLoop(ros.executor, generator.period, generator.detach_control_timer())
             assert loop.spin_until(lambda: generator.mode == "running", 60), "no state from sim"
             loop.spin_until(lambda: False, 1.0)
             statistics = generator._statistics
             statistics.starts = deque(maxlen=int(rate * timeout * 2))
             first = generator.model
+            peer = _start_peer(rate)
+            loop.spin_until(lambda: False, 1.0)  # the peer's interpreter has started
             quiet_from = time.monotonic()
             loop.spin_until(lambda: False, baseline)
             started = time.monotonic()
@@ -320,12 +368,18 @@ def run_intake(rate: float, domain: int, large_file: Path, timeout: float = 900.
             finally:
                 sender.terminate()
                 sender.wait(timeout=30)
+                wakes = _peer_wakes(peer)
             starts = np.array(statistics.starts)
-            quiet = np.diff(starts[(starts >= quiet_from) & (starts < started)])
-            arriving = np.diff(starts[(starts >= started) & (starts <= started + took)])
-            return {"quiet": _gap_statistics(quiet, rate),
-                    "arriving": {**_gap_statistics(arriving, rate), "took": took,
-                                 "installed": float(installed)}}
+
+            def gaps(times: np.ndarray, since: float, until: float) -> np.ndarray:
+                return np.diff(times[(times >= since) & (times <= until)])
+
+            return {"quiet": _gap_statistics(gaps(starts, quiet_from, started), rate),
+                    "arriving": {**_gap_statistics(gaps(starts, started, started + took), rate),
+                                 "took": took, "installed": float(installed)},
+                    "peer quiet": _gap_statistics(gaps(wakes, quiet_from, started), rate),
+                    "peer arriving": _gap_statistics(gaps(wakes, started, started + took),
+                                                     rate)}
     finally:
         sim.send_signal(signal.SIGINT)
         sim.wait(timeout=30)
@@ -336,18 +390,23 @@ def report_intake(rate: float, runs: list[dict[str, dict[str, float]]]) -> None:
     print(f"\nintake: a DMP with 10^6 weights per joint arriving on ~/model mid-motion, "
           f"generator {rate:.0f} Hz (deadline loop), sim_robot at 1 kHz; tick-to-tick gaps "
           f"with no model arriving (the same node just before) | from the publisher's start "
-          f"until the model is installed; medians over {len(runs)} runs (each run)")
+          f"until the model is installed; beside it, in the same seconds, a plain "
+          f"Python loop at the same rate in a process of its own (the machine's own "
+          f"gaps); medians over {len(runs)} runs (each run)")
     for key, label, scale in (("took", "until installed, s", 1.0),
                               ("ticks", "ticks", 1.0),
                               ("gap_p50", "gap p50, ms", 1e3), ("gap_p99", "gap p99, ms", 1e3),
                               ("gap_max", "gap max, ms", 1e3),
                               ("over_two", f"gaps > 2 periods ({2e3 / rate:.0f} ms)", 1.0)):
-        cells = []
-        for window in ("quiet", "arriving"):
-            values = [run[window][key] * scale for run in runs if key in run[window]]
-            cells.append(f"{median(values):9.2f} ({', '.join(f'{v:.2f}' for v in values)})"
-                         if values else f"{'—':>9}")
-        print(f"  {label:<28} {cells[0]:<28} | {cells[1]}")
+        for who in ("generator", "plain loop"):
+            cells = []
+            for window in ("quiet", "arriving"):
+                name = window if who == "generator" else f"peer {window}"
+                values = [run[name][key] * scale for run in runs if key in run[name]]
+                cells.append(f"{median(values):9.2f} ({', '.join(f'{v:.2f}' for v in values)})"
+                             if values else f"{'—':>9}")
+            if who == "generator" or key != "took":
+                print(f"  {label:<28} {who:<10} {cells[0]:<32} | {cells[1]}")
 
 
 CHUNK_SKIP = 2  # periods dropped at the start of each interleaved chunk
