@@ -15,6 +15,7 @@ from lfd_ros.data import conversions as conv
 from lfd_ros.errors import (
     BagError,
     DemonstrationError,
+    InputError,
     LfdError,
     MissingNameError,
     TopicNotFoundError,
@@ -390,6 +391,19 @@ def test_nan_sample_names_demonstration_and_sample(tmp_path: Path) -> None:
                       conv.make_joint_state(bag.types, 1 + i / 10, ["a"], [value]), 1 + i / 10)
     with pytest.raises(DemonstrationError, match=r"demonstration 0 .*NaN or inf value at sample 6"):
         bags.read_demonstrations(path)
+
+
+def test_a_joint_named_twice_in_a_bag_is_refused_like_a_live_message(tmp_path: Path) -> None:
+    """The bag reader and the nodes share one selector (lfd_ros.data.joint_selector): a
+    recorded JointState that names a joint twice is refused, not read at its first value."""
+    path = tmp_path / "bag"
+    with bags.BagWriter(path) as bag:
+        for i in range(10):
+            t = 1 + i / 10
+            bag.write("/joint_states", conv.JOINT_STATE, conv.make_joint_state(
+                bag.types, t, ["a", "b", "a"], [-3.0, float(i), float(i)]), t)
+    with pytest.raises(InputError, match=r"/joint_states.*name\[2\].*'a' is named twice"):
+        bags.read_demonstrations(path, joints=["a", "b"])
 
 
 def test_too_few_samples_and_empty_topic(tmp_path: Path) -> None:

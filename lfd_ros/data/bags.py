@@ -56,6 +56,7 @@ from rosbags.typesys import Stores, TypesysError, get_typestore
 from lfd_ros.data import conversions as conv
 from lfd_ros.data import quaternion
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet, Source
+from lfd_ros.data.joint_selector import JointSelector
 from lfd_ros.data.mcap_recovery import RecoveredMcap, TruncatedBagWarning, recover_mcap
 
 __all__ = ["TruncatedBagWarning"]  # re-exported: what readers of cut-off bags warn
@@ -393,19 +394,19 @@ def _read_joint_states(
     times: list[float] = []
     rows: list[FloatArray] = []
     velocity_rows: list[FloatArray] | None = []
-    select: conv.JointStateSelector | None = None
+    select: JointSelector | None = None
     for connection, timestamp, raw in reader.messages(connections):
         msg = reader.deserialize(raw, connection.msgtype)
         if select is None:  # default: every joint of the first message, in its order
-            select = conv.JointStateSelector(joints or list(msg.name), where)
-        positions, velocities = select(msg)
+            select = JointSelector(joints or list(msg.name), where, finite_positions=False)
+        positions, velocities, _ = select(msg)
         times.append(_sample_time(msg, timestamp))
         rows.append(positions)
         if velocity_rows is not None and velocities is not None:
             velocity_rows.append(velocities)
         else:
             velocity_rows = None
-    names = select.names if select is not None else ()
+    names = select.wanted if select is not None else ()
     return _recording(times, rows, velocity_rows, names, "", where)
 
 

@@ -70,45 +70,6 @@ def transform_to_array(transform: Any) -> FloatArray:
     )
 
 
-def joint_state_to_arrays(
-    msg: Any, index: Sequence[int] | None = None
-) -> tuple[FloatArray, FloatArray | None]:
-    """``sensor_msgs/JointState`` → positions and velocities of the joints at ``index``.
-
-    Parameters
-    ----------
-    msg : JointState
-        The message; ``velocity`` may be empty (then ``None`` is returned for it).
-    index : sequence of int, optional
-        Positions in ``msg.name`` of the wanted joints, in the wanted order; all if None.
-
-    Returns
-    -------
-    positions : ndarray, shape (J,)
-        rad (revolute) or m (prismatic).
-    velocities : ndarray, shape (J,) or None
-        rad/s or m/s, None when the message carries no velocities (or not one per name).
-
-    Raises
-    ------
-    MissingNameError
-        ``position`` does not hold one value per name (a malformed message).
-    """
-    positions = np.asarray(msg.position, dtype=np.float64)
-    velocities = np.asarray(msg.velocity, dtype=np.float64)
-    n_names = len(msg.name)
-    if positions.shape != (n_names,):
-        raise MissingNameError(
-            f"JointState: {positions.size} positions for {n_names} joint names"
-            + (f" ({', '.join(msg.name)})" if n_names else "")
-        )
-    has_velocity = velocities.shape == positions.shape
-    if index is not None:
-        positions = positions[list(index)]
-        velocities = velocities[list(index)] if has_velocity else velocities
-    return positions, (velocities if has_velocity else None)
-
-
 def multi_array_to_array(msg: Any) -> FloatArray:
     """``std_msgs/Float64MultiArray`` → its data, shape (D,) (after ``data_offset``)."""
     return np.asarray(msg.data, dtype=np.float64)[msg.layout.data_offset :]
@@ -131,46 +92,6 @@ def check_names(names: Sequence[str], source: str) -> None:
             raise InputError(source, "name", f"{name!r} is named twice (also at "
                              f"{first[name]}): nothing tells which value is true", index=i)
         first[name] = i
-
-
-class JointStateSelector:
-    """Picks named joints, in a fixed order, out of ``sensor_msgs/JointState`` messages.
-
-    The index into ``msg.name`` is cached while the publisher keeps its joint order, so a
-    control loop pays for the name look-up only when the order changes.
-
-    Raises
-    ------
-    MissingNameError
-        A wanted joint is not in the message (names it and the joints that are), or the
-        message does not hold one position per name.
-    InputError
-        The message names a joint twice (:func:`check_names`).
-    """
-
-    def __init__(self, names: Sequence[str], where: str = "JointState") -> None:
-        self.names = tuple(names)
-        self.where = where
-        self._message_names: list[str] | None = None
-        self._index: list[int] = []
-
-    def __call__(self, msg: Any) -> tuple[FloatArray, FloatArray | None]:
-        """Positions (J,) and velocities (J,) or None of the wanted joints."""
-        if msg.name != self._message_names:
-            available = list(msg.name)
-            check_names(available, self.where)
-            missing = [n for n in self.names if n not in available]
-            if missing:
-                raise MissingNameError(
-                    f"{self.where}: no joint named {', '.join(missing)}; "
-                    f"joints: {', '.join(available)}"
-                )
-            self._index = [available.index(n) for n in self.names]
-            self._message_names = available
-        try:
-            return joint_state_to_arrays(msg, self._index)
-        except MissingNameError as err:
-            raise MissingNameError(f"{self.where}: {err}") from err
 
 
 def pose_index(names: Sequence[str], where: str = "pose") -> list[int]:
