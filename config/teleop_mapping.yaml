@@ -61,7 +61,7 @@ teleop_mapping:
     # Robotic assistance (joint space): the slave alone gives the learned assistance
     # F = g [K(phase) (q_ref - q) + D(phase) (dq_ref - dq)], as effort or admittance velocity.
     mode: teleoperation                     # teleoperation (the slave follows the master) | assistance
-    assistance_model_file: ""               # assistance model JSON, loaded at start and when set ("" = none)
+    assistance_model_file: ""               # assistance model JSON, loaded at start and when set, off the control thread ("" = none)
     assistance_model_topic: /learner/model  # std_msgs/String model JSON (the learner's ~/model); other model types are refused ("" = none)
     max_model_bytes: 67108864               # larger model JSON is refused unread (64 MiB)
     assistance_gain: 1.0                    # g in [0, 1]: the share of the learned help (0 = none; fade it as the user improves)

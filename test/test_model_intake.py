@@ -181,3 +181,36 @@ def test_a_refused_message_leaves_the_running_model(ros: RosHarness) -> None:
     ros.spin_for(0.5)
     assert generator.model is first and generator.mode == "running"
     assert sim.state is not None
+
+
+def _file_frame(path: Path, max_bytes: int = 1 << 20) -> tuple[str, Any]:
+    """What the receiver's file mode (``model_receiver --file``) answers for ``path``, read
+    as the intake reads it."""
+    import io
+
+    from lfd_ros.nodes.model_receiver import read_frame
+
+    child = subprocess.run([sys.executable, "-m", "lfd_ros.nodes.model_receiver", "--file",
+                            str(path), str(max_bytes)], capture_output=True, timeout=120,
+                           env={**os.environ, "PYTHONPATH": str(ROOT)}, check=True)
+    frame = read_frame(io.BytesIO(child.stdout))  # type: ignore[arg-type]
+    assert frame is not None
+    return frame
+
+
+def test_the_file_mode_answers_a_model_or_a_refusal_naming_the_file(tmp_path: Path) -> None:
+    good = tmp_path / "arm.json"
+    good.write_text(json.dumps(arm_model(300)))
+    kind, data = _file_frame(good)
+    assert kind == "model" and data["weights"].shape == (300, 7)  # a float64 buffer
+    hostile = {"deep.json": "[" * 100_000 + "]" * 100_000,
+               "huge_integer.json": json.dumps({**arm_model(10), "tau": int("9" * 401)}),
+               "not_json.json": "{not json"}
+    for name, text in hostile.items():
+        (tmp_path / name).write_text(text)
+        kind, reason = _file_frame(tmp_path / name)
+        assert kind == "refused" and name in reason, (name, reason)
+    kind, reason = _file_frame(good, max_bytes=100)
+    assert kind == "refused" and "over the limit of 100 bytes" in reason
+    kind, reason = _file_frame(tmp_path / "missing.json")
+    assert kind == "refused" and "cannot read the model file" in reason

@@ -3,7 +3,8 @@ sim_robot, a mass–damper) held by a scripted child gets the learned assistance
 distance to the reference drops against no assistance and falls further as
 ``assistance_gain`` rises; gain 0 commands exactly zero; a stale slave holds; a model from
 the learner's topic is taken, one of another type or size refused (logged, the last good
-kept), a mismatched model file refused at set time with the reason."""
+kept), a model file set while running read off the control thread (a mismatch refused
+with the reason, the running model kept)."""
 
 from __future__ import annotations
 
@@ -185,21 +186,33 @@ def test_models_from_the_topic_are_checked_and_the_last_good_one_kept(
     assert node.assistance_model is taken and node.status == "tracking"
 
 
-def test_a_mismatched_model_file_is_refused_with_the_reason(
+def test_a_model_file_set_while_running_is_read_off_the_loop_and_a_mismatch_refused(
         ros: RosHarness, model_file: Path, tmp_path: Path) -> None:
     unnamed = save_model(fitted(["q0", "q1"], n_demos=2),
                        tmp_path / "unnamed.json")
     node = teleop(ros, assistance_model_file=str(unnamed))  # unnamed axes: accepted by count
-    assert node.assistance_model is not None
+    first = node.assistance_model
+    assert first is not None
     mismatched = tmp_path / "other.json"
     save_model(fitted(["elbow", "wrist"], n_demos=2), mismatched)
+    # Accepted at once: the file is read and checked in a child process, off the control
+    # thread; the mismatch is then refused with the reason and the running model stays.
     result, = node.set_parameters([P("assistance_model_file", value=str(mismatched))])
-    assert not result.successful
-    assert "assistance_model_file" in result.reason and "not the slave's joints" in result.reason
+    assert result.successful
+    assert ros.spin_until(lambda: "not the slave's joints" in node.assistance_refusal, 60)
+    assert str(mismatched) in node.assistance_refusal
+    assert node.assistance_model is first
+    # What needs no parsing is refused at set time: a file that cannot be read.
     missing, = node.set_parameters([P("assistance_model_file",
                                       value=str(tmp_path / "none.json"))])
     assert not missing.successful and "cannot read the model file" in missing.reason
-    assert node.get_parameter("assistance_model_file").value == str(unnamed)
+    assert node.get_parameter("assistance_model_file").value == str(mismatched)
+    # A good file is installed by the tick.
+    good, = node.set_parameters([P("assistance_model_file", value=str(model_file))])
+    assert good.successful
+    assert ros.spin_until(lambda: node.assistance_model is not first, 60)
+    assert node.assistance_model is not None and list(node.assistance_model.names_) == SLAVE
+    # At start the file is read before the loop runs, and a mismatch stops the node.
     with pytest.raises(Exception, match="not the slave's joints"):
         teleop(ros, assistance_model_file=str(mismatched))
     pose, = node.set_parameters([P("assistance_gain", value=1.5)])

@@ -20,7 +20,8 @@ from typing import Any
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.serialization import ModelFormatError, model_from_dict
 
-__all__ = ["MAX_MODEL_BYTES", "build_model", "parse_model_data", "parse_model_json",
+__all__ = ["MAX_MODEL_BYTES", "build_model", "check_model_file", "parse_model_data",
+           "parse_model_json", "read_model_data",
            "read_model_file"]
 
 #: Default size limit of a model text, bytes (64 MiB: a DMP of ~400 000 weights; the
@@ -102,6 +103,46 @@ def parse_model_json(text: str | bytes, source: str, max_bytes: int = MAX_MODEL_
     return build_model(parse_model_data(text, source, max_bytes), source)
 
 
+def check_model_file(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> int:
+    """The size of the model file ``path``, bytes, after checking that it can be read and
+    is not over ``max_bytes`` (a ``stat`` and an open: cheap, nothing parsed).
+
+    Raises
+    ------
+    ModelFormatError
+        Naming the file: missing, unreadable, a folder, or too large.
+    """
+    path = Path(path)
+    try:
+        size = os.stat(path).st_size
+        if size > max_bytes:
+            raise _too_large(size, str(path), max_bytes)
+        with open(path, "rb"):
+            pass
+    except OSError as err:
+        raise ModelFormatError(f"{path}: cannot read the model file "
+                               f"({err.strerror or err})") from err
+    return size
+
+
+def read_model_data(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> Any:
+    """The parsed JSON of the model file ``path`` (:func:`check_model_file`, then
+    :func:`parse_model_data`), not yet built.
+
+    Raises
+    ------
+    ModelFormatError
+        Naming the file: cannot be read, too large, or not valid JSON.
+    """
+    check_model_file(path, max_bytes)
+    try:
+        text = Path(path).read_bytes()
+    except OSError as err:
+        raise ModelFormatError(f"{path}: cannot read the model file "
+                               f"({err.strerror or err})") from err
+    return parse_model_data(text, str(path), max_bytes)
+
+
 def read_model_file(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> MotionModel:
     """The model in the JSON file ``path`` (its size checked before it is read).
 
@@ -111,13 +152,4 @@ def read_model_file(path: str | Path, max_bytes: int = MAX_MODEL_BYTES) -> Motio
         Naming the file: cannot be read, too large, or what :func:`parse_model_json`
         refuses.
     """
-    path = Path(path)
-    try:
-        size = os.stat(path).st_size
-        if size > max_bytes:
-            raise _too_large(size, str(path), max_bytes)
-        text = path.read_bytes()
-    except OSError as err:
-        raise ModelFormatError(f"{path}: cannot read the model file "
-                               f"({err.strerror or err})") from err
-    return parse_model_json(text, str(path), max_bytes)
+    return build_model(read_model_data(path, max_bytes), str(path))

@@ -90,6 +90,7 @@ from lfd_ros.inbound import (
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
 from lfd_ros.nodes.condition_logger import ConditionLogger
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.delivery import ZERO_DELIVERY_TIMEOUT, wait_for_delivery
 from lfd_ros.nodes.generator_diagnostics import generator_diagnostics
 from lfd_ros.nodes.generator_parameters import (
@@ -180,6 +181,7 @@ class GeneratorNode(Node):
     the last horizons); ``scene`` (the markers' geometry, or None).
     """
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "generator", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         try:

@@ -34,6 +34,7 @@ from lfd_ros.data.preprocessing import Preprocessing
 from lfd_ros.errors import LfdError
 from lfd_ros.models import registry
 from lfd_ros.models.serialization import model_to_json
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.parameters import Check, Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import FitConfig, FitResult, fit
@@ -118,6 +119,7 @@ def config_from_parameters(values: dict[str, Any]) -> FitConfig:
 class LearnerNode(Node):
     """Fits models from bags; see the module docstring for its interface."""
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "learner", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         values = declare(

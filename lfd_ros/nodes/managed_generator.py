@@ -47,6 +47,7 @@ from typing import Any
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
 from lfd_ros.errors import LfdError
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.generator import GeneratorNode
 from lfd_ros.nodes.generator_parameters import SPECS, validate
 from lfd_ros.nodes.node_entities import CreatedEntities
@@ -82,6 +83,7 @@ class ManagedGeneratorNode(GeneratorNode, LifecycleNode):
     ``active``, ``finalized``).
     """
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "generator", **kwargs: Any) -> None:
         LifecycleNode.__init__(self, node_name, **kwargs)
         try:

@@ -13,6 +13,10 @@ Three stages, none on the thread that ticks:
 3. **hand over** — the control thread calls :meth:`ModelIntake.take` at the start of a
    tick and installs what it returns (a reference swap, a few µs).
 
+A model *file* set while the node runs (``load_file``) takes the same way: a one-shot child
+(``model_receiver --file``) reads, parses and checks it, a thread of its own rebuilds and
+prepares it, the tick installs it. ``topic`` may be empty (files only: no receiver).
+
 The state reader takes from a subscription and belongs to the control thread: the worker
 asks for a snapshot (:meth:`ModelIntake.snapshot`), the control thread gives it between
 ticks (:meth:`ModelIntake.offer_state` while :attr:`~ModelIntake.wants_state`), the
@@ -61,7 +65,7 @@ class ModelIntake(Generic[Prepared]):
     node : rclpy.node.Node
         Its context's domain, its name and namespace (the topic is resolved against them).
     topic : str
-        The model topic (``std_msgs/String``, latched).
+        The model topic (``std_msgs/String``, latched); "" for none (files only).
     prepare : callable
         ``prepare(model, origin) -> Prepared | None`` on the worker thread: the vetted
         model and what runs it, or None when refused (``prepare`` logs why).
@@ -86,30 +90,44 @@ class ModelIntake(Generic[Prepared]):
                  max_bytes: int = MAX_MODEL_BYTES) -> None:
         self._logger = node.get_logger()
         self._prepare = prepare
-        resolved = node.resolve_topic_name(topic)
-        self.origin = f"topic {topic}"
+        self._name = node.get_name()
+        self.origin = f"topic {topic}" if topic else ""
         self.received = self.superseded = 0
         self.ready = False
         self._ready: Prepared | None = None
         self._lock = threading.Lock()
+        self._handling = threading.Lock()  # one model prepared at a time (topic or file)
         self.wants_state = False
         self._snapshot: Any = None
         self._snapshot_given = threading.Event()
         self._closing = False
+        self._max_bytes = int(max_bytes)
+        self._files: list[subprocess.Popen[bytes]] = []
         shorten_switch_interval()
-        env = {**os.environ,
-               "PYTHONPATH": os.pathsep.join(filter(None, (_PACKAGE_ROOT,
-                                                           os.environ.get("PYTHONPATH"))))}
+        self._env = {**os.environ,
+                     "PYTHONPATH": os.pathsep.join(filter(None, (
+                         _PACKAGE_ROOT, os.environ.get("PYTHONPATH"))))}
+        self._child: subprocess.Popen[bytes] | None = None
+        self._thread: threading.Thread | None = None
+        if not topic:
+            return
         self._child = subprocess.Popen(
             [sys.executable, "-m", "lfd_ros.nodes.model_receiver",
-             str(node.context.get_domain_id()), resolved,
-             f"{node.get_name()}_model_receiver", node.get_namespace(), str(int(max_bytes))],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+             str(node.context.get_domain_id()), node.resolve_topic_name(topic),
+             f"{self._name}_model_receiver", node.get_namespace(), str(self._max_bytes)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=self._env)
         assert self._child.stdout is not None
         self._frames = io.FileIO(self._child.stdout.fileno(), "rb", closefd=False)
-        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}_intake",
+        self._thread = threading.Thread(target=self._run, name=f"{self._name}_intake",
                                         daemon=True)
         self._thread.start()
+
+    def load_file(self, path: str) -> None:
+        """(Any thread; returns at once.) Read, parse and check the model file ``path`` in
+        a one-shot child, prepare it on a thread of its own and hand it to the tick like a
+        model from the topic; a refusal is logged (the running model stays)."""
+        threading.Thread(target=self._load_file, args=(path,), daemon=True,
+                         name=f"{self._name}_model_file").start()
 
     # ------------------------------------------------------------ control thread
 
@@ -141,8 +159,49 @@ class ModelIntake(Generic[Prepared]):
         return self._snapshot
 
     def _newer_waiting(self) -> bool:
-        """A frame from the child is waiting to be read."""
-        return bool(select.select([self._frames], [], [], 0.0)[0])
+        """A frame from the topic's receiver is waiting to be read."""
+        return self._child is not None and bool(select.select([self._frames], [], [], 0.0)[0])
+
+    def _load_file(self, path: str) -> None:
+        origin = f"file {path}"
+        try:
+            child = subprocess.Popen(
+                [sys.executable, "-m", "lfd_ros.nodes.model_receiver", "--file", path,
+                 str(self._max_bytes)],
+                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, env=self._env)
+        except OSError as err:
+            self._logger.error(f"rejected a model from {origin}: cannot start its reader "
+                               f"({err})")
+            return
+        with self._lock:
+            self._files.append(child)
+        try:
+            assert child.stdout is not None
+            frame = read_frame(io.FileIO(child.stdout.fileno(), "rb", closefd=False))
+        except Exception as err:
+            frame = None
+            self._logger.error(f"model intake: unreadable frame from the reader of {origin} "
+                               f"({type(err).__name__}: {err})")
+        finally:
+            child.wait()
+            if child.stdout is not None:
+                child.stdout.close()
+            with self._lock:
+                self._files.remove(child)
+        if frame is None:
+            if not self._closing:
+                self._logger.error(f"rejected a model from {origin}: its reader exited "
+                                   f"({child.returncode}) without an answer")
+            return
+        kind, payload = frame
+        if kind == "refused":
+            self._logger.error(f"rejected a model: {payload}")
+            return
+        try:
+            self._handle(payload, origin)
+        except Exception as err:  # the thread must end with a log line, never a trace
+            self._logger.error(f"rejected a model from {origin}: "
+                               f"{type(err).__name__}: {err}")
 
     def _run(self) -> None:
         while True:
@@ -168,41 +227,47 @@ class ModelIntake(Generic[Prepared]):
                 self._logger.error(f"rejected a model: {payload}")
                 continue
             try:
-                self._handle(payload)
+                self._handle(payload, self.origin)
             except Exception as err:  # the worker must go on
                 self._logger.error(f"rejected a model from {self.origin}: "
                                    f"{type(err).__name__}: {err}")
 
-    def _handle(self, data: dict[str, Any]) -> None:
-        if self._newer_waiting():
-            self._drop("before it was prepared")
-            return
-        try:
-            model = build_model(data, self.origin)
-        except ValueError as err:  # ModelFormatError, whatever the builder raised
-            self._logger.error(f"rejected a model: {err}")
-            return
-        prepared = self._prepare(model, self.origin)
-        if prepared is None:
-            return
-        if self._newer_waiting():
-            self._drop("after it was prepared")
-            return
-        with self._lock:
-            if self._ready is not None:
-                self.superseded += 1  # never installed: the newer one replaces it
-            self._ready = prepared
+    def _handle(self, data: dict[str, Any], origin: str) -> None:
+        with self._handling:
+            if self._newer_waiting():
+                self._drop(origin, "before it was prepared")
+                return
+            try:
+                model = build_model(data, origin)
+            except ValueError as err:  # ModelFormatError, whatever the builder raised
+                self._logger.error(f"rejected a model: {err}")
+                return
+            prepared = self._prepare(model, origin)
+            if prepared is None:
+                return
+            if self._newer_waiting():
+                self._drop(origin, "after it was prepared")
+                return
+            with self._lock:
+                if self._ready is not None:
+                    self.superseded += 1  # never installed: the newer one replaces it
+                self._ready = prepared
 
-    def _drop(self, when: str) -> None:
+    def _drop(self, origin: str, when: str) -> None:
         self.superseded += 1
-        self._logger.info(f"a model from {self.origin} was superseded by a newer one "
-                          f"{when}")
+        self._logger.info(f"a model from {origin} was superseded by a newer one {when}")
 
     def close(self) -> None:
         """Stop the child (its stdin closes, then SIGTERM, then SIGKILL) and the worker."""
         self._closing = True
         self._snapshot_given.set()
+        with self._lock:
+            readers = list(self._files)
+        for reader in readers:  # file readers still at work
+            reader.kill()
         child = self._child
+        if child is None:
+            return
         try:
             if child.stdin is not None:
                 child.stdin.close()
@@ -217,6 +282,7 @@ class ModelIntake(Generic[Prepared]):
             except subprocess.TimeoutExpired:
                 child.kill()
                 child.wait()
+        assert self._thread is not None
         self._thread.join(timeout=2.0)  # the child's end of file ends it
         if child.stdout is not None and not self._thread.is_alive():
             child.stdout.close()

@@ -17,7 +17,9 @@ released and never builds millions of Python floats (no pickle: frames are data)
 
 The child takes the newest message (depth 1, latched) after each parse, so a model that
 arrives while another is parsed supersedes whatever came between. It exits when its stdin
-closes (the node stopped or died) or on SIGINT/SIGTERM.
+closes (the node stopped or died) or on SIGINT/SIGTERM. With ``--file PATH MAX_BYTES`` it
+reads that model file instead, writes its one frame and exits (a model file set while the
+node runs is read here too, not on the control thread).
 """
 
 from __future__ import annotations
@@ -32,10 +34,16 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from lfd_ros.inbound.model_json import MAX_MODEL_BYTES, build_model, parse_model_data
+from lfd_ros.inbound.model_json import (
+    MAX_MODEL_BYTES,
+    build_model,
+    parse_model_data,
+    read_model_data,
+)
 from lfd_ros.models.serialization import ModelFormatError
 
-__all__ = ["ARRAY_MIN_SIZE", "NICENESS", "arrays_for_lists", "read_frame", "write_frame"]
+__all__ = ["ARRAY_MIN_SIZE", "NICENESS", "arrays_for_lists", "parse", "parse_file", "read_frame",
+           "write_frame"]
 
 #: The child's niceness: parsing a large model must not take the CPU from the control loop
 #: (2 cores).
@@ -98,6 +106,19 @@ def parse(message: bytes, source: str, max_bytes: int = MAX_MODEL_BYTES) -> tupl
     except Exception as err:  # any failure is a refusal with its reason
         return "refused", str(err) if isinstance(err, ModelFormatError) else (
             f"{source}: {type(err).__name__}: {err}")
+
+
+def parse_file(path: str, max_bytes: int = MAX_MODEL_BYTES) -> tuple[str, Any]:
+    """The model file ``path`` → ``("model", data)`` or ``("refused", reason)``, as
+    :func:`parse` does for a message (:func:`~lfd_ros.inbound.model_json.read_model_data`:
+    readable, the size before it is read, the parser; then the builder)."""
+    try:
+        data = arrays_for_lists(read_model_data(path, max_bytes), path)
+        build_model(data, path)
+        return "model", data
+    except Exception as err:  # any failure is a refusal with its reason
+        return "refused", str(err) if isinstance(err, ModelFormatError) else (
+            f"{path}: {type(err).__name__}: {err}")
 
 
 def _cdr_string(message: bytes) -> str:
@@ -186,12 +207,16 @@ def read_frame(stream: io.RawIOBase) -> tuple[str, Any] | None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """The child: ``DOMAIN TOPIC NAME NAMESPACE MAX_BYTES`` (the topic fully resolved)."""
-    domain, topic, name, namespace, max_bytes = (argv if argv is not None
-                                                 else sys.argv[1:])[:5]
+    """The child: ``DOMAIN TOPIC NAME NAMESPACE MAX_BYTES`` (the topic fully resolved),
+    or ``--file PATH MAX_BYTES``: one frame for that model file, then exit."""
+    arguments = argv if argv is not None else sys.argv[1:]
     frames = os.fdopen(os.dup(1), "wb", buffering=0)
     os.dup2(2, 1)  # anything printed goes to stderr, never into the frames
     os.nice(NICENESS)  # background work: the control loop's process wins the CPU
+    if arguments[0] == "--file":
+        write_frame(frames, *parse_file(arguments[1], int(arguments[2])))
+        return
+    domain, topic, name, namespace, max_bytes = arguments[:5]
     import signal
 
     import rclpy

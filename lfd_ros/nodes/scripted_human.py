@@ -96,6 +96,7 @@ from lfd_ros.control.waypoints import minimum_jerk
 from lfd_ros.data import conversions as conv
 from lfd_ros.models.inputs import check_per_axis
 from lfd_ros.nodes.condition_logger import ConditionLogger
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.parameters import Spec, current_values, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS, STATE_QOS
@@ -381,6 +382,7 @@ class ScriptedHumanNode(Node):
     refused where it comes in and ``reason`` names it), ``human`` (the core objects).
     """
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "scripted_human", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self._log = ConditionLogger(self)

@@ -112,6 +112,7 @@ from lfd_ros.errors import LfdError
 from lfd_ros.inbound import check_multi_array, check_pose, check_twist, check_wrench
 from lfd_ros.inbound.geometry import pose_vector
 from lfd_ros.nodes.condition_logger import ConditionLogger
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.parameters import Check, Spec, declare, in_range, one_of
 from lfd_ros.nodes.qos import COMMAND_QOS
 
@@ -183,6 +184,7 @@ class SimRobotNode(Node):
     """Kinematic robot, or a mass–damper per joint (axis) with effort commands; see the
     module docstring."""
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "sim_robot", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         values = declare(self, SPECS, _validate)

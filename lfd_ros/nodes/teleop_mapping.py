@@ -94,6 +94,7 @@ from lfd_ros.inbound import check_wrench
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.condition_logger import ConditionLogger
+from lfd_ros.nodes.construction import destroyed_on_failure
 from lfd_ros.nodes.delivery import wait_for_delivery
 from lfd_ros.nodes.model_intake import ModelIntake
 from lfd_ros.nodes.parameters import current_values, declare
@@ -132,6 +133,7 @@ class TeleopMappingNode(Node):
     #: acknowledgements and the recording's writing (:data:`RECORDING_WRITE_TIMEOUT`).
     shutdown_timeout = 45.0
 
+    @destroyed_on_failure
     def __init__(self, node_name: str = "teleop_mapping", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         values = declare(self, SPECS, validate)
@@ -142,6 +144,8 @@ class TeleopMappingNode(Node):
         self.failed_ticks = self.nonfinite_count = 0
         self.last_output: TeleopOutput | PoseOutput | AssistanceOutput | None = None
         self.assistance_model: AssistanceModel | None = None
+        #: Why the last assistance model from the topic or a changed file was refused ("").
+        self.assistance_refusal = ""
         self.assistance: AssistanceControl | None = None
         self._last_tick = math.nan
         self._log = ConditionLogger(self)
@@ -198,10 +202,11 @@ class TeleopMappingNode(Node):
         self.create_service(Trigger, "~/assistance/start", self._on_assistance_start)
         #: The assistance model topic, received, parsed and checked off the control
         #: thread (:mod:`lfd_ros.nodes.model_intake`); the tick installs the result.
-        self._intake: ModelIntake[AssistanceModel] | None = (
-            ModelIntake(self, values["assistance_model_topic"], self._check_assistance,
-                        int(values["max_model_bytes"]))
-            if values["assistance_model_topic"] else None)
+        #: A changed ``assistance_model_file`` is read through it too (no receiver process
+        #: when there is no topic).
+        self._intake: ModelIntake[tuple[AssistanceModel, str]] | None = ModelIntake(
+            self, values["assistance_model_topic"], self._check_assistance,
+            int(values["max_model_bytes"]))
         self._channel_topics = (f"{self.get_fully_qualified_name()}/reference",
                                 f"{self.get_fully_qualified_name()}/slave_force")
         self._timer: Any = self.create_timer(self.period, self._tick)
@@ -244,12 +249,15 @@ class TeleopMappingNode(Node):
             JointTeleoperation(settings) if isinstance(settings, TeleopSettings)
             else PoseTeleoperation(settings))
         path = self._values["assistance_model_file"]
-        if path and (not parameters or "assistance_model_file" in changed):
+        self._rebuild_assistance()
+        if path and not parameters:  # at start, before the loop: a bad file stops the node
             self._use_assistance(load_assistance(path, list(self._values["slave_joints"]),
                                                  int(self._values["max_model_bytes"])),
                                  f"file {path}")
-        else:
-            self._rebuild_assistance()
+        elif path and "assistance_model_file" in changed and self._intake is not None:
+            self.get_logger().info(f"reading assistance_model_file {path} (off the control "
+                                   f"thread; the running model stays until it is checked)")
+            self._intake.load_file(path)
         if parameters:
             self.get_logger().info("parameters changed: " + ", ".join(sorted(changed)))
 
@@ -273,13 +281,17 @@ class TeleopMappingNode(Node):
         if previous is not None and previous.model is self.assistance_model:
             self.assistance.runner = previous.runner
 
-    def _check_assistance(self, model: MotionModel, origin: str) -> AssistanceModel | None:
-        """(Intake worker.) A model from ``assistance_model_topic``: the assistance model
-        for the slave's joints, else None with a log line (the last good model stays)."""
+    def _check_assistance(self, model: MotionModel, origin: str
+                          ) -> tuple[AssistanceModel, str] | None:
+        """(Intake worker.) A model from ``assistance_model_topic`` or a changed
+        ``assistance_model_file``: the assistance model for the slave's joints and where it
+        came from, else None with a log line (the last good model stays)."""
         try:
-            return check_model(model, list(self._values["slave_joints"]))
+            return check_model(model, list(self._values["slave_joints"])), origin
         except ValueError as err:
-            self.get_logger().error(f"assistance model refused: {err}")
+            kept = "the last one" if self.assistance_model is not None else "none"
+            self.assistance_refusal = f"assistance model from {origin} refused: {err}"
+            self.get_logger().error(f"{self.assistance_refusal}; keeping {kept}")
             return None
 
     def _on_assistance_start(self, request: Trigger.Request, response: Trigger.Response
@@ -425,9 +437,9 @@ class TeleopMappingNode(Node):
     def _tick(self) -> None:
         """One guarded tick: whatever fails, zero is published and the cause logged."""
         try:
-            model = self._intake.take() if self._intake is not None else None
-            if model is not None:  # checked on the intake's worker: a swap between ticks
-                self._use_assistance(model, self._values["assistance_model_topic"])
+            taken = self._intake.take() if self._intake is not None else None
+            if taken is not None:  # checked on the intake's worker: a swap between ticks
+                self._use_assistance(*taken)
             self._control_tick()
         except Exception as err:  # the loop must survive anything
             self.failed_ticks += 1

@@ -23,6 +23,7 @@ from lfd_ros.control.pid import PIDGains
 from lfd_ros.control.pose_teleoperation import PoseTeleoperation, PoseTeleopSettings
 from lfd_ros.control.teleoperation import COMMAND_INTERFACES, JointTeleoperation, TeleopSettings
 from lfd_ros.inbound import MAX_MODEL_BYTES, read_model_file
+from lfd_ros.inbound.model_json import check_model_file
 from lfd_ros.models.assistance import AssistanceModel
 from lfd_ros.models.inputs import check_limit
 from lfd_ros.nodes.parameters import Spec, in_range, one_of
@@ -133,7 +134,8 @@ SPECS = (
          "(the slave alone gives the learned assistance; joint space)",
          check=one_of(*MODES)),
     Spec("assistance_model_file", "", "assistance model JSON loaded at start and when set "
-         "('' = none)"),
+         "(read and checked off the control thread; a model that does not fit is logged and "
+         "the running one stays; '' = none)"),
     Spec("assistance_model_topic", "/learner/model", "std_msgs/String model JSON (the "
          "learner's ~/model); other model types are refused ('' = none)", read_only=True),
     Spec("max_model_bytes", MAX_MODEL_BYTES, "largest assistance model JSON taken from the "
@@ -359,6 +361,8 @@ def validate(values: dict[str, Any]) -> None:
         if values["mapping_space"] != "joint":
             raise ValueError("mode assistance needs mapping_space joint")
         assistance_settings_from(values, period)
-    if values["assistance_model_file"]:
-        load_assistance(values["assistance_model_file"], list(values["slave_joints"]),
-                        int(values["max_model_bytes"]))
+    if values["assistance_model_file"]:  # readable and not too large; read elsewhere
+        try:
+            check_model_file(values["assistance_model_file"], int(values["max_model_bytes"]))
+        except ValueError as err:
+            raise ValueError(f"assistance_model_file: {err}") from err
