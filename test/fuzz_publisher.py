@@ -8,7 +8,8 @@ derandomised examples) on one topic, or latches one model text and holds it.
     python test/fuzz_publisher.py '{"mode": "latched", "topic": "/learner/model",
                                     "hostile": 0}'
 
-``garbage``: every example three times, 10 ms apart (reliable, depth 10), then exit 0.
+``garbage``: every example three times, 10 ms apart (reliable, depth 10; model texts with
+the model QoS), then exit 0.
 ``latched``: :data:`message_strategies.HOSTILE_JSON` [``hostile``] on the topic with the
 model QoS (transient local, like the learner's ``~/model``), held until SIGINT/SIGTERM.
 The ROS domain comes from ``ROS_DOMAIN_ID``.
@@ -67,7 +68,10 @@ def main(argv: list[str]) -> int:
                 rclpy.spin_once(node, timeout_sec=0.1)
             return 0
         kind, messages = strategy(spec)
-        publisher = node.create_publisher(kind, spec["topic"], 10)
+        # model texts go out as the learner's do (a volatile writer does not match the
+        # nodes' transient-local model readers, and nothing would arrive)
+        qos = MODEL_QOS if spec["type"] == "model" else 10
+        publisher = node.create_publisher(kind, spec["topic"], qos)
         deadline = time.monotonic() + 30.0
         while publisher.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)

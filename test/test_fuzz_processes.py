@@ -242,6 +242,11 @@ def test_the_executable_survives_generated_garbage_and_then_works(
         for spec in case.garbage + ([_model_garbage()] if case.model_topic else []):
             _publish_garbage(env, spec, ros)
             _alive(node, ros, f"generated garbage on {spec['topic']}")
+            if spec["type"] == "model":  # the texts reached it (the QoS matched): more
+                # refusals than the one of the latched text
+                assert ros.spin_until(lambda: node.log_path.read_text(errors="replace")
+                                      .count("rejected a model: topic") > 1, 30), \
+                    node.describe_exit()
         since = time.monotonic()
         case.valid(ros.node("valid_source"))
         assert ros.spin_until(lambda: case.works(outputs, since), 60), (

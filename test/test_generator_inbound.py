@@ -15,9 +15,17 @@ from rcl_interfaces.msg import Log
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
-from test_generator_inputs import moving_generator
-from test_nodes import ARM, ARM_START, arm_model_json, model_publisher, planar_model_json
+from std_msgs.msg import Float64MultiArray, String
+from test_generator_inputs import FakeRobot, moving_generator
+from test_nodes import (
+    ARM,
+    ARM_START,
+    VELOCITY_TOPIC,
+    Recorder,
+    arm_model_json,
+    model_publisher,
+    planar_model_json,
+)
 
 from lfd_ros.errors import LfdError
 from lfd_ros.nodes.generator import GeneratorNode
@@ -116,3 +124,27 @@ def test_a_hold_is_logged_at_its_start_and_its_end_not_per_tick(ros: RosHarness)
                                       for line in log.matching("commanding zero", before)), 10)
     holds = log.matching("commanding zero", before)
     assert 2 <= len(holds) <= 6, holds  # start, ~1 reminder a second, end
+
+
+def test_a_model_arriving_while_the_newest_state_is_a_grippers_is_taken(
+        ros: RosHarness) -> None:
+    """A shared /joint_states also carries another driver's JointState (a gripper's
+    fingers). A model that arrives while that is the newest message is taken, not refused
+    for joints the message lacks (a latched model was then lost for good); the generator
+    holds, saying which joints the state lacks, and drives the arm once the arm's state
+    comes."""
+    commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
+    robot = FakeRobot(ros)
+    gripper = JointState(name=["finger_left", "finger_right"], position=[0.04, 0.04])
+    robot.message = gripper
+    generator = ros.add(GeneratorNode, parameter_overrides=[P("rate_hz", value=100.0)])
+    ros.spin_until(robot.publishing(lambda: False), 1.0)  # the gripper's is the newest
+    model_publisher(ros).publish(String(data=arm_model_json()))
+    assert ros.spin_until(robot.publishing(lambda: generator.model is not None), 60)
+    assert ros.spin_until(robot.publishing(lambda: "no joint named" in generator.hold_reason
+                                           or "no joint named" in generator._state.problem),
+                          30), (generator.hold_reason, generator._state.problem)
+    assert not commands.messages or not commands.values().any()  # nothing to drive yet
+    robot.message = JointState(name=ARM, position=list(ARM_START))
+    assert ros.spin_until(robot.publishing(
+        lambda: len(commands.messages) > 10 and commands.values()[-1].any()), 60)

@@ -352,18 +352,20 @@ class GeneratorNode(Node):
         return dataclasses.replace(prepared, begun=True)
 
     def _prepare(self, model: MotionModel, origin: str, message: Any) -> PreparedModel | None:
-        """Vet ``model`` against the state ``message`` (names, outputs, bounds, dry run) and
+        """Vet ``model`` with the state ``message`` (outputs, bounds, dry run) and
         build its control step; None when refused (logged, ``_last_refusal``). Takes no
         state and changes nothing the control thread uses."""
         values = self._values
         snapshot = StateSnapshot(self._state, message)
         try:
             extract, safety = vet_model(model, snapshot, self._outputs, values, self.period)
-            self._trajectory.check(model, snapshot.names())
+            names = snapshot.names()  # none when this message is not the model's robot's
+            robot = names if names is not None and set(model.names_) <= set(names) else None
+            self._trajectory.check(model, robot)
         except (LfdError, ValueError) as err:
             self._last_refusal = str(err)
-            self.get_logger().error(f"rejected the model from {origin}: {err}; keeping the "
-                                    f"{'previous one' if self.model else 'no model'}")
+            kept = "keeping the previous one" if self.model else "still no model to run"
+            self.get_logger().error(f"rejected the model from {origin}: {err}; {kept}")
             return None
         control = control_for(None, model, safety, control_settings(values, self.period))
         position = snapshot.read(extract)

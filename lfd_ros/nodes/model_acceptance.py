@@ -1,8 +1,13 @@
 """Whether the generator takes a new model, and the control step that runs it.
 
-A model is refused (the previous one kept) when its dimension names are not in the state,
-the outputs cannot carry them, its goal is outside the workspace bounds, or its dry run
-(start and a few ticks on a copy, :func:`lfd_ros.control.model_check.dry_run`) fails.
+A model is refused (the previous one kept) when the outputs cannot carry its dimensions,
+its goal is outside the workspace bounds, or its dry run (start and a few ticks on a copy,
+:func:`lfd_ros.control.model_check.dry_run`) fails. The state does not decide: a newest
+state message that does not name the model's joints (another publisher's joints on a
+shared ``/joint_states``, a malformed message) is no state for it — the dry run starts
+from the model's own start, and the tick holds, saying which joints the state lacks,
+until a message names them. (Refusing there lost a latched model for good whenever the
+message before it happened to be another publisher's.)
 A model with the dimensions of the running one takes over its control step (hot swap:
 the command history carries on; the new run starts from zero velocity, so its first
 command is within one acceleration step of zero, not of the last command sent).
@@ -69,8 +74,8 @@ def vet_model(model: MotionModel, state: StateInput | StateSnapshot, outputs: Co
     ----------
     model : MotionModel
     state : StateInput or StateSnapshot
-        Offers the state's dimension names and builds the state extractor (a snapshot
-        off the control thread).
+        Builds the state extractor and reads the state the dry run starts from (a
+        snapshot off the control thread); one without the model's dimensions is none.
     outputs : CommandOutputs
     values : dict
         The generator's parameter values (the limits).
@@ -90,11 +95,6 @@ def vet_model(model: MotionModel, state: StateInput | StateSnapshot, outputs: Co
         Why the model is refused.
     """
     names = tuple(model.names_)
-    available = state.names()
-    if available is not None and not set(names) <= set(available):
-        missing = sorted(set(names) - set(available))
-        raise LfdError(
-            f"model dimensions {missing} are not in the state ({', '.join(available)})")
     outputs.check(names)
     extract = state.extractor(names)
     safety = safety_for(values, names)

@@ -130,6 +130,7 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
     for signum in STOP_SIGNALS:
         signal.signal(signum, stop.handle)
     node: Node | None = None
+    executor: SingleThreadedExecutor | None = None
     status = 0
     try:
         node = factory()
@@ -156,6 +157,8 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
             if callable(shutdown):
                 shutdown()
             node.destroy_node()
+        if executor is not None:  # before the context goes: its guard conditions need it
+            executor.shutdown(timeout_sec=1.0)
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
     sys.exit(status)
