@@ -75,3 +75,9 @@ class ConvergenceWarning(UserWarning):
 
 class VelocityWarning(UserWarning):
     """A demonstration's recorded velocities disagree with its positions and are not used."""
+
+
+class RobotDescriptionError(LfdError, ValueError):
+    """A robot description (URDF, DH table) cannot give the kinematic chain asked for: not
+    parseable, a link or joint missing, no path from the base to the tip, a joint type or
+    value the chain cannot take. The message names the description and the element."""

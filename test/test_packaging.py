@@ -79,13 +79,16 @@ def test_colcon_build_installs_the_executables(tmp_path: Path) -> None:
     script = (
         f"source {tmp_path}/install/setup.bash && cd {tmp_path} && "
         f"lfd_ros_file=$(python -c 'import lfd_ros; print(lfd_ros.__file__)') && "
-        f"echo $lfd_ros_file && {executable} inspect {installed_bag}"
+        f"echo $lfd_ros_file && {executable} inspect {installed_bag} && "
+        "python -c 'from lfd_ros.kinematics import bundled_chain; "
+        "print(\"bundled panda joints:\", bundled_chain(\"panda\").n_joints)'"
     )
     run = subprocess.run(["bash", "-c", script], env=env, capture_output=True, text=True,
                          timeout=300, check=False)
     assert run.returncode == 0, run.stderr
     assert run.stdout.splitlines()[0].startswith(str(install))
     assert "demonstrations on /joint_states" in run.stdout
+    assert "bundled panda joints: 7" in run.stdout  # the URDFs are package data
 
 
 # --------------------------------------------------------------------------- dependencies
