@@ -2,7 +2,7 @@
 
     python benchmarks/bench_kinematics.py [--repeats 7]
 
-Pinocchio (``pip install -r benchmarks/requirements-kinematics.txt``: pin 4.1.0, ~380 MB) is
+Pinocchio (``pip install -r benchmarks/requirements-jtds.txt``: pin 4.1.0, ~380 MB) is
 optional: without it only lfd_ros is timed. For each bundled robot (Panda, iiwa 14), from
 the same URDF text: the largest difference of the flange position and of the geometric
 Jacobian (base frame, at the flange: Pinocchio's ``LOCAL_WORLD_ALIGNED``) over 1000

@@ -30,6 +30,8 @@ from lfd_ros.errors import RobotDescriptionError
 __all__ = ["JointKind", "SerialChain", "rotation_about"]
 
 FloatArray = NDArray[np.float64]
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
 
 
 class JointKind(str, Enum):
@@ -86,6 +88,8 @@ class SerialChain:
     _revolute: NDArray[np.bool_] = field(init=False, repr=False, compare=False)
     _skew: FloatArray = field(init=False, repr=False, compare=False)
     _skew_squared: FloatArray = field(init=False, repr=False, compare=False)
+    _single: tuple[tuple[FloatArray, ...], ...] = field(init=False, repr=False, compare=False)
+    _tip_shift: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -144,6 +148,14 @@ class SerialChain:
                             ("_skew_squared", skew @ skew)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
+        # Per joint, contiguous, for the one-configuration path of a control tick.
+        single = tuple((np.ascontiguousarray(o[:3, :3]), np.ascontiguousarray(o[:3, 3]),
+                        np.ascontiguousarray(a), np.ascontiguousarray(k),
+                        np.ascontiguousarray(k2))
+                       for o, a, k, k2 in zip(self.origins, axes, skew, self._skew_squared,
+                                              strict=True))
+        object.__setattr__(self, "_single", single)
+        object.__setattr__(self, "_tip_shift", np.ascontiguousarray(self.tip[:3, 3]))
 
     @property
     def n_joints(self) -> int:
@@ -216,20 +228,24 @@ class SerialChain:
             linear = np.where(self._revolute[:, None], np.cross(z, lever), z)
             return tip[..., :3, 3], linear.swapaxes(-1, -2)
         sines, versines = np.sin(q), 1.0 - np.cos(q)
-        rotation, point = np.eye(3), np.zeros(3)
-        axes, points = np.empty((self.n_joints, 3)), np.empty((self.n_joints, 3))
-        for i in range(self.n_joints):
-            origin = self.origins[i]
-            point = point + rotation @ origin[:3, 3]
-            rotation = rotation @ origin[:3, :3]
-            axes[i], points[i] = rotation @ self.axes[i], point
+        rotation, point = _EYE3, np.zeros(3)
+        axes, points = [], []
+        for i, (turn, shift, axis, skew, skew_squared) in enumerate(self._single):
+            point = point + rotation @ shift
+            rotation = rotation @ turn
+            axes.append(rotation @ axis)
+            points.append(point)
             if self._revolute[i]:
-                rotation = rotation @ (np.eye(3) + sines[i] * self._skew[i]
-                                       + versines[i] * self._skew_squared[i])
+                rotation = rotation @ (_EYE3 + sines[i] * skew + versines[i] * skew_squared)
             else:
-                point = point + q[i] * axes[i]
-        tip = point + rotation @ self.tip[:3, 3]
-        linear = np.where(self._revolute[:, None], np.cross(axes, tip - points), axes)
+                point = point + q[i] * axes[-1]
+        tip = point + rotation @ self._tip_shift
+        z, lever = np.array(axes), tip - np.array(points)
+        linear = np.empty_like(z)  # z × lever, written out (np.cross costs ~10 µs here)
+        linear[:, 0] = z[:, 1] * lever[:, 2] - z[:, 2] * lever[:, 1]
+        linear[:, 1] = z[:, 2] * lever[:, 0] - z[:, 0] * lever[:, 2]
+        linear[:, 2] = z[:, 0] * lever[:, 1] - z[:, 1] * lever[:, 0]
+        linear[~self._revolute] = z[~self._revolute]
         return tip, linear.T
 
     def within_limits(self, q: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
