@@ -13,11 +13,18 @@ learner:
     marker_topic: ""         # std_msgs/Bool start/stop topic for split: marker
     reference_topic: /teleop_mapping/reference  # the reference the slave was pulled to (the mapped master)
     force_topic: /teleop_mapping/slave_force    # the coupling force on the slave, in the state's order
-    model_type: dmp          # dmp | cartesian_dmp | seds | gmr | assistance
+    model_type: dmp          # dmp | cartesian_dmp | seds | gmr | jtds | assistance
     n_weights: 50            # basis functions per dimension [dmp, cartesian_dmp]; 0 = automatic for dmp: DTW elbow
     phase_stop_gain: 100.0   # phase stopping gain α_e while the robot lags, 1/unit² (0 = off) [dmp, cartesian_dmp]
-    n_components: 5          # Gaussians K [seds, gmr, assistance]; 0 = automatic for seds: BIC of the EM mixture
+    n_components: 5          # Gaussians K [seds, gmr, jtds, assistance]; 0 = automatic for seds: BIC of the EM mixture; 0 = automatic for jtds: held-out reproduction, 3-fold over demonstrations
     objective: mse           # fit objective: mse | likelihood [seds]
+    robot: panda             # bundled robot (panda, iiwa14) or a URDF file [jtds]
+    base_link: ""            # URDF link the chain starts at ("" = the bundled robot's base) [jtds]
+    tip_link: ""             # URDF link whose point reaches the target ("" = the bundled robot's flange) [jtds]
+    embedding: kpca          # joint-space embedding of the mixture: none | pca | kpca [jtds]
+    embedding_variance: 0.95 # variance fraction the embedding keeps [jtds]
+    kernel_width: 0.0        # kernel PCA width, rad (0 = median distance) [jtds]
+    synergy_epsilon: 0.001   # smallest eigenvalue of every synergy matrix (the stability certificate) [jtds]
     n_phase_nodes: 21        # phase nodes of the stiffness and damping [assistance]
     phase_bandwidth: 0.05    # width of each phase node's window, in phase [assistance]
     resample_hz: 100.0       # 0 = keep the recorded rate

@@ -249,8 +249,11 @@ def fit(config: FitConfig) -> FitResult:
         # preprocess() replaced the recorded velocities: the model saw only estimates
         details = {"velocity_source": _preprocessing_velocity_source(config.preprocessing),
                    **details}
+    evaluated = demos
+    if model_type.evaluate is None and set(model.names_) < set(demos.names):
+        evaluated = demos.select(model.names_)  # a model of some of them (a robot's joints)
     evaluate = model_type.evaluate or reproduction_error
-    result = FitResult(model, demos, fit_time, evaluate(model, demos), details)
+    result = FitResult(model, demos, fit_time, evaluate(model, evaluated), details)
     if config.output:
         save_model(model, Path(config.output))
     return result

@@ -4,15 +4,18 @@ embedding, on demonstrations made by a known JT-DS on the bundled Panda."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from lfd_ros.cli import main
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import MissingNameError
-from lfd_ros.kinematics import bundled_chain
+from lfd_ros.kinematics import bundled_chain, bundled_urdf
 from lfd_ros.models.joint_embedding import JointEmbedding
 from lfd_ros.models.jtds import JTDS
+from lfd_ros.models.serialization import load_model
 from lfd_ros.models.synergy_fit import fit_synergies, project_psd
 
 PANDA = bundled_chain("panda")
@@ -50,7 +53,7 @@ def demos() -> DemonstrationSet:
 
 @pytest.fixture(scope="module", params=["kpca", "pca", "none"])
 def model(request: pytest.FixtureRequest, demos: DemonstrationSet) -> JTDS:
-    return JTDS(embedding=request.param).fit(demos, PANDA)
+    return JTDS(0, embedding=request.param).fit(demos, PANDA)
 
 
 def test_the_certificate_holds_and_the_task_error_never_grows(model: JTDS) -> None:
@@ -188,3 +191,53 @@ def test_embeddings_round_trip_and_keep_what_they_promise(kind: str) -> None:
         assert embedding.n_components_ == 2
     if kind != "none":  # uncorrelated components
         np.testing.assert_allclose(covariance - np.diag(np.diag(covariance)), 0, atol=1e-10)
+
+
+# ------------------------------------------------------------------ the pipeline and the CLI
+
+BUNDLED_BAGS = Path(__file__).resolve().parents[1] / "bags"
+
+
+def test_lfd_fit_fits_jtds_on_the_bundled_arm_bag_and_the_file_loads_certified(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    output = tmp_path / "jtds.json"
+    assert main(["fit", str(BUNDLED_BAGS / "arm_7dof"), "--model", "jtds",
+                 "--n-components", "0", "-o", str(output)]) == 0
+    summary = capsys.readouterr().out
+    assert "certified: True" in summary and "n_components_selected:" in summary
+    model = load_model(output)
+    assert isinstance(model, JTDS) and model.names_ == PANDA.names
+    assert model.min_eigenvalue_ >= model.epsilon * (1 - 1e-9)
+    # The task error never grows, for the learned model too.
+    q = np.random.default_rng(0).uniform(PANDA.lower, PANDA.upper, (500, 7))
+    position, jacobian = PANDA.position_and_jacobian(q)
+    v_dot = np.einsum("ni,nij,nj->n", position - model.target_, jacobian, model.velocity(q))
+    assert np.all(v_dot <= 1e-12)
+
+
+def test_a_robot_from_a_urdf_file_fits_like_the_bundled_one(tmp_path: Path) -> None:
+    urdf = tmp_path / "my_panda.urdf"
+    urdf.write_text(bundled_urdf("panda"))
+    demos = demonstrations(count=3)
+    from_file = JTDS(2, robot=str(urdf), base_link="panda_link0",
+                     tip_link="panda_link8").fit(demos)
+    bundled = JTDS(2).fit(demos)
+    np.testing.assert_allclose(from_file.velocity(READY), bundled.velocity(READY), atol=1e-12)
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--robot", "ur5"], "robot 'ur5' is neither a bundled robot (panda, iiwa14) nor a URDF"),
+    (["--robot", "FILE"], "base_link and tip_link are needed with a URDF file"),
+    (["--robot", "FILE", "--base-link", "panda_link0", "--tip-link", "hand"],
+     "tip_link 'hand' is not a link of the robot"),
+    (["--synergy-epsilon", "0"], "synergy_epsilon must be a number in [1e-12, 1e+06]"),
+])
+def test_a_robot_or_setting_jtds_cannot_use_is_one_line_and_exit_2(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], options: list[str],
+        message: str) -> None:
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(bundled_urdf("panda"))
+    options = [str(urdf) if o == "FILE" else o for o in options]
+    assert main(["fit", str(BUNDLED_BAGS / "arm_7dof"), "--model", "jtds", *options]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lfd: error: ") and message in err and err.count("\n") == 1

@@ -4,12 +4,13 @@ robot of the bundled ``arm_7dof`` bag) and the KUKA LBR iiwa 14 R820."""
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 
 from lfd_ros.errors import RobotDescriptionError
 from lfd_ros.kinematics.chain import SerialChain
-from lfd_ros.kinematics.urdf import chain_from_urdf
+from lfd_ros.kinematics.urdf import MAX_URDF_BYTES, chain_from_urdf
 
-__all__ = ["BUNDLED_ROBOTS", "bundled_chain", "bundled_urdf"]
+__all__ = ["BUNDLED_ROBOTS", "bundled_chain", "bundled_urdf", "load_chain"]
 
 #: name → (base link, flange link)
 BUNDLED_ROBOTS: dict[str, tuple[str, str]] = {
@@ -33,3 +34,34 @@ def bundled_chain(name: str, base_link: str | None = None,
     text = bundled_urdf(name)
     return chain_from_urdf(text, base_link or str(base), tip_link or str(tip),
                            source=f"bundled robot {name}")
+
+
+def load_chain(robot: str, base_link: str = "", tip_link: str = "") -> SerialChain:
+    """The chain of ``robot``: a bundled robot's name (:data:`BUNDLED_ROBOTS`) or the path of
+    a URDF file; ``base_link`` and ``tip_link`` ("" = a bundled robot's base and flange; a
+    URDF file needs both).
+
+    Raises
+    ------
+    RobotDescriptionError
+        Unknown robot, unreadable file, links not given for a file, or what
+        :func:`~lfd_ros.kinematics.urdf.chain_from_urdf` refuses.
+    """
+    if robot in BUNDLED_ROBOTS:
+        return bundled_chain(robot, base_link or None, tip_link or None)
+    path = Path(robot).expanduser()
+    if not path.is_file():
+        raise RobotDescriptionError(f"robot {robot!r} is neither a bundled robot ("
+                                    f"{', '.join(BUNDLED_ROBOTS)}) nor a URDF file")
+    if not (base_link and tip_link):
+        raise RobotDescriptionError(f"{path}: base_link and tip_link are needed with a URDF "
+                                    "file (the links the chain runs between)")
+    try:
+        size = path.stat().st_size
+        if size > MAX_URDF_BYTES:
+            raise RobotDescriptionError(f"{path}: {size} bytes, more than the "
+                                        f"{MAX_URDF_BYTES} a robot description may have")
+        text = path.read_bytes()
+    except OSError as err:
+        raise RobotDescriptionError(f"{path}: cannot be read ({err.strerror})") from None
+    return chain_from_urdf(text, base_link, tip_link, source=str(path))

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["EMBEDDINGS", "JointEmbedding"]
+__all__ = ["EMBEDDINGS", "Embedding", "JointEmbedding"]
 
 FloatArray = NDArray[np.float64]
 Embedding = Literal["none", "pca", "kpca"]

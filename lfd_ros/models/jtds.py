@@ -39,11 +39,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.model_inputs import model_inputs
 from lfd_ros.errors import MissingNameError
+from lfd_ros.kinematics.bundled import load_chain
 from lfd_ros.kinematics.chain import FloatArray, SerialChain
 from lfd_ros.models.base import MotionModel, MotionRunner, StepResult
 from lfd_ros.models.gmm import GaussianMixture, gaussian_log_density
 from lfd_ros.models.inputs import as_demonstration_set, check_positive
-from lfd_ros.models.joint_embedding import JointEmbedding
+from lfd_ros.models.joint_embedding import Embedding, JointEmbedding
 from lfd_ros.models.synergy_fit import fit_synergies
 
 if TYPE_CHECKING:
@@ -67,12 +68,17 @@ class JTDS(MotionModel):
     n_components : int
         K, the mixture's components (0: by held-out reproduction over 1 …
         ``max_components``).
+    robot : str
+        A bundled robot (``panda``, ``iiwa14``) or the path of a URDF file; used by
+        :meth:`fit` when it is given no chain.
+    base_link, tip_link : str
+        The links of the chain ("" = the bundled robot's base and flange).
     embedding : {"kpca", "pca", "none"}
         φ (kernel PCA with an RBF kernel is the paper's choice).
     variance : float
         Fraction of the variance the embedding keeps, in (0, 1].
-    kernel_width : float or None
-        RBF width σ of ``kpca``, rad (None: the median distance between postures).
+    kernel_width : float
+        RBF width σ of ``kpca``, rad (0: the median distance between postures).
     epsilon : float
         Smallest eigenvalue of every A_k (the certificate), (rad/s)/(m²/rad).
     rate_hz : float
@@ -106,11 +112,13 @@ class JTDS(MotionModel):
 
     state_feedback = True
 
-    def __init__(self, n_components: int = 0, *, embedding: str = "kpca",
-                 variance: float = 0.95, kernel_width: float | None = None,
-                 epsilon: float = 1e-3, rate_hz: float = 25.0, max_components: int = 6,
-                 tolerance: float = 0.005, random_state: int | None = 0) -> None:
+    def __init__(self, n_components: int = 5, *, robot: str = "panda", base_link: str = "",
+                 tip_link: str = "", embedding: Embedding = "kpca", variance: float = 0.95,
+                 kernel_width: float = 0.0, epsilon: float = 1e-3, rate_hz: float = 25.0,
+                 max_components: int = 6, tolerance: float = 0.005,
+                 random_state: int | None = 0) -> None:
         self.n_components = n_components
+        self.robot, self.base_link, self.tip_link = robot, base_link, tip_link
         self.embedding = embedding
         self.variance = variance
         self.kernel_width = kernel_width
@@ -129,19 +137,32 @@ class JTDS(MotionModel):
                              f"{self.max_components!r}")
         for name in ("epsilon", "rate_hz", "tolerance"):
             check_positive(name, getattr(self, name))
-        JointEmbedding(self.embedding, self.variance, self.kernel_width)  # checks them
+        if not (isinstance(self.kernel_width, (int, float)) and self.kernel_width >= 0):
+            raise ValueError(f"kernel_width must be >= 0 rad (0: the median distance), got "
+                             f"{self.kernel_width!r}")
+        JointEmbedding(self.embedding, self.variance, self._width())  # checks them
+
+    def _width(self) -> float | None:
+        return float(self.kernel_width) or None
 
     # -- fitting ---------------------------------------------------------------------------
 
-    def fit(self, demos: DemonstrationSet | Demonstration, chain: SerialChain) -> JTDS:
-        """Fit on joint-space demonstrations of the chain's joints (others ignored).
+    def fit(self, demos: DemonstrationSet | Demonstration,
+            chain: SerialChain | None = None) -> JTDS:
+        """Fit on joint-space demonstrations of the chain's joints (others ignored); the
+        chain defaults to ``robot`` between ``base_link`` and ``tip_link``
+        (:func:`~lfd_ros.kinematics.load_chain`).
 
         Raises
         ------
         MissingNameError
             A joint of the chain is not in the demonstrations.
+        RobotDescriptionError
+            ``robot`` cannot give the chain.
         """
         self._check_hyperparameters()
+        if chain is None:
+            chain = load_chain(self.robot, self.base_link, self.tip_link)
         demos = as_demonstration_set(demos)
         missing = [n for n in chain.names if n not in demos.names]
         if missing:
@@ -160,7 +181,7 @@ class JTDS(MotionModel):
             velocities.append(inputs.velocities[keep])
             targets.append(target)
         q, qd, u = (np.concatenate(v) for v in (positions, velocities, directions))
-        embedding = JointEmbedding(self.embedding, self.variance, self.kernel_width).fit(q)
+        embedding = JointEmbedding(self.embedding, self.variance, self._width()).fit(q)
         z = embedding.transform(q)
         owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(positions)])
         k = self.n_components or self._select_k(z, u, qd, owner)
@@ -252,7 +273,9 @@ class JTDS(MotionModel):
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "jtds", "version": VERSION, "names": list(self.names_),
-                "n_components": self.n_components, "embedding": self.embedding,
+                "n_components": self.n_components, "robot": self.robot,
+                "base_link": self.chain_.base_link, "tip_link": self.chain_.tip_link,
+                "embedding": self.embedding,
                 "variance": self.variance, "kernel_width": self.kernel_width,
                 "epsilon": self.epsilon, "rate_hz": self.rate_hz,
                 "max_components": self.max_components, "tolerance": self.tolerance,
@@ -271,8 +294,11 @@ class JTDS(MotionModel):
         a model whose A_k are not symmetric with eigenvalues ≥ ε is refused."""
         if data.get("version") != VERSION:
             raise ValueError(f"version: expected {VERSION}, got {data.get('version')!r}")
-        model = cls(int(data["n_components"]), embedding=str(data["embedding"]),
-                    variance=float(data["variance"]), kernel_width=data["kernel_width"],
+        model = cls(int(data["n_components"]), robot=str(data.get("robot", "")),
+                    base_link=str(data.get("base_link", "")),
+                    tip_link=str(data.get("tip_link", "")), embedding=str(data["embedding"]),
+                    variance=float(data["variance"]),
+                    kernel_width=float(data["kernel_width"]),
                     epsilon=float(data["epsilon"]), rate_hz=float(data["rate_hz"]),
                     max_components=int(data["max_components"]),
                     tolerance=float(data["tolerance"]), random_state=data["random_state"])

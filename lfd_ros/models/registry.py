@@ -2,12 +2,13 @@
 fitting pipeline and the model files know about each kind of model.
 
 Each :class:`ModelType` names the type once (``"dmp"``, ``"cartesian_dmp"``, ``"seds"``,
-``"gmr"``, ``"assistance"``: the ``--model`` choice, the ``model_type`` parameter and the
-``type`` field of model files), points at its class (``"module:Class"``, imported when
-first needed), says how it is fitted, and lists the hyperparameters it exposes. A
-hyperparameter's default is read from the class's ``__init__`` signature (scikit-learn
-style), so it is written once, in the class; a pipeline default that differs from the class
-default is stated in its :class:`Hyperparameter` here. Everything else is derived:
+``"gmr"``, ``"jtds"``, ``"assistance"``: the ``--model`` choice, the ``model_type``
+parameter and the ``type`` field of model files), points at its class (``"module:Class"``,
+imported when first needed), says how it is fitted, and lists the hyperparameters it
+exposes. A hyperparameter's default is read from the class's ``__init__`` signature
+(scikit-learn style), so it is written once, in the class; a pipeline default that differs
+from the class default is stated in its :class:`Hyperparameter` here. Everything else is
+derived:
 
 * :mod:`lfd_ros.models.serialization` looks classes up by ``type`` (and old spellings,
   :attr:`ModelType.aliases`);
@@ -26,7 +27,7 @@ flag and one learner parameter, so they must agree on its type and default.
 
 >>> from lfd_ros.models import registry
 >>> registry.model_names()
-('dmp', 'cartesian_dmp', 'seds', 'gmr', 'assistance')
+('dmp', 'cartesian_dmp', 'seds', 'gmr', 'jtds', 'assistance')
 >>> registry.get("seds").defaults()
 {'n_components': 5, 'objective': 'mse'}
 """
@@ -617,6 +618,28 @@ def _evaluate_assistance(model: MotionModel, demonstrations: DemonstrationSet) -
     return error
 
 
+def _fit_jtds(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """JT-DS on the robot the hyperparameters name. Details: K (and whether it was chosen),
+    the certificate and the training joint-velocity RMSE."""
+    model = model_type.new_model(hyperparameters, random_state)
+    model.fit(demonstrations)  # type: ignore[attr-defined]
+    details: dict[str, Any] = {
+        "robot": f"{model.robot} ({model.chain_.base_link} → {model.chain_.tip_link})",  # type: ignore[attr-defined]
+        "certified": bool(model.min_eigenvalue_ >= model.epsilon * (1 - 1e-9)),  # type: ignore[attr-defined]
+        "certificate_min_eigenvalue": float(model.min_eigenvalue_),  # type: ignore[attr-defined]
+        "training_velocity_rmse": round(float(model.training_rmse_), 6),  # type: ignore[attr-defined]
+        "target": [round(float(v), 4) for v in model.target_],  # type: ignore[attr-defined]
+    }
+    if hyperparameters["n_components"] == AUTO:
+        details["n_components_selected"] = model.n_components_  # type: ignore[attr-defined]
+    return model, details
+
+
 _DMP_BASES = Hyperparameter(
     "n_weights", "basis functions per dimension", minimum=1, maximum=100_000)
 _PHASE_STOP_GAIN = Hyperparameter(
@@ -659,6 +682,29 @@ register(ModelType(
     description="unconstrained GMM/GMR dynamical system x' = f(x)",
     hyperparameters=(_GAUSSIANS,),
     common_target=True,
+))
+register(ModelType(
+    name="jtds",
+    class_path="lfd_ros.models.jtds:JTDS",
+    description="joint-space DS to a task-space target (JT-DS) on a robot's kinematics",
+    hyperparameters=(
+        dataclasses.replace(_GAUSSIANS, automatic="held-out reproduction, 3-fold over "
+                            "demonstrations"),
+        Hyperparameter("robot", "bundled robot (panda, iiwa14) or a URDF file"),
+        Hyperparameter("base_link", "URDF link the chain starts at (\"\" = the bundled "
+                       "robot's base)"),
+        Hyperparameter("tip_link", "URDF link whose point reaches the target (\"\" = the "
+                       "bundled robot's flange)"),
+        Hyperparameter("embedding", "joint-space embedding of the mixture"),
+        Hyperparameter("embedding_variance", "variance fraction the embedding keeps",
+                       argument="variance", minimum=1e-6, maximum=1.0),
+        Hyperparameter("kernel_width", "kernel PCA width, rad (0 = median distance)",
+                       minimum=0.0, maximum=1e6),
+        Hyperparameter("synergy_epsilon", "smallest eigenvalue of every synergy matrix "
+                       "(the stability certificate)", argument="epsilon", minimum=1e-12,
+                       maximum=1e6),
+    ),
+    fitter=_fit_jtds,
 ))
 register(ModelType(
     name="assistance",
