@@ -115,12 +115,21 @@ def pump(ros: RosHarness, publish: Callable[[], None], seconds: float,
 
 
 def answers(ros: RosHarness, node_name: str, timeout: float = 30.0) -> bool:
-    """Whether ``node_name``'s parameter services answer (the node is alive, not wedged)."""
+    """Whether ``node_name``'s parameter services answer (the node is alive, not wedged)
+    within ``timeout`` s. Asked again every few seconds: Fast DDS may drop a response
+    while the client's reader is not yet matched ("failed to send response (timeout)"),
+    and a single call would then wait out the whole timeout."""
     client_node = next((n for n in ros.nodes if n.get_name() == "liveness_probe"), None)
     client_node = client_node or ros.node("liveness_probe")
-    response = ros.call(client_node, ListParameters, f"{node_name}/list_parameters",
-                        ListParameters.Request(), timeout)
-    return response is not None
+    end = time.monotonic() + timeout
+    while True:
+        left = end - time.monotonic()
+        if left <= 0:
+            return False
+        response = ros.call(client_node, ListParameters, f"{node_name}/list_parameters",
+                            ListParameters.Request(), min(5.0, left))
+        if response is not None:
+            return True
 
 
 def all_zero(values: np.ndarray | None) -> bool:

@@ -192,6 +192,15 @@ def _start(case: Case, ros: RosHarness, env: dict[str, str], log: Path) -> NodeP
     with a model topic, until its subscription is matched and 2 s more, so the latched
     sample has reached it."""
     node = NodeProcess(case.executable, case.parameters, log, env)
+    try:
+        _wait_until_ready(case, ros, node)
+    except BaseException:
+        stop_all([node])  # never left running: it would answer in later tests' domains
+        raise
+    return node
+
+
+def _wait_until_ready(case: Case, ros: RosHarness, node: NodeProcess) -> None:
     probe = next((n for n in ros.nodes if n.get_name() == "start_probe"), None) \
         or ros.node("start_probe")
     client = probe.create_client(ListParameters, f"/{case.node_name}/list_parameters")
@@ -208,7 +217,6 @@ def _start(case: Case, ros: RosHarness, env: dict[str, str], log: Path) -> NodeP
         assert ros.spin_until(lambda: node.returncode is not None
                               or probe.count_subscribers(MODEL_TOPIC) > 0, 30)
         ros.spin_for(2.0)
-    return node
 
 
 def _alive(node: NodeProcess, ros: RosHarness, after: str) -> None:

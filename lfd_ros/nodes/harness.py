@@ -129,9 +129,13 @@ class RosHarness:
             shutdown = getattr(node, "on_exit", None)
             if callable(shutdown) and self.context.ok():
                 shutdown()
-        self.executor.shutdown(timeout_sec=1.0)
+        # Each node leaves the executor before it is destroyed, and the executor goes last:
+        # destroying a node an executor still holds (a shut-down one included) crashed the
+        # process once in rclpy's destroy_node (a segmentation fault, CI under load).
         for node in self.nodes:
+            self.executor.remove_node(node)  # no-op for one it does not hold
             node.destroy_node()
+        self.executor.shutdown(timeout_sec=1.0)
         if self.context.ok():
             rclpy.shutdown(context=self.context)
         if self._domain is not None:

@@ -156,6 +156,8 @@ def run(factory: Callable[[], Node], args: list[str] | None = None,
             shutdown = getattr(node, "on_exit", None)
             if callable(shutdown):
                 shutdown()
+            if executor is not None:  # out of the executor before it is destroyed
+                executor.remove_node(node)
             node.destroy_node()
         if executor is not None:  # before the context goes: its guard conditions need it
             executor.shutdown(timeout_sec=1.0)
