@@ -111,6 +111,15 @@ def test_a_model_round_trips_through_json_and_a_broken_certificate_is_refused(
     skewed["synergies"] = matrix.tolist()
     with pytest.raises(ValueError, match="not symmetric"):
         JTDS.from_dict(skewed)
+    indefinite = json.loads(json.dumps(data))
+    indefinite["covariances"] = (-np.array(indefinite["covariances"])).tolist()
+    with pytest.raises(ValueError, match="covariances: not positive definite"):
+        JTDS.from_dict(indefinite)
+
+
+def test_one_demonstration_gives_one_component_without_held_out_scores() -> None:
+    model = JTDS(0, embedding="none").fit(demonstrations(count=1), PANDA)
+    assert model.n_components_ == 1 and model.cv_scores_ == {}
 
 
 def test_demonstrations_without_the_robots_joints_are_refused(demos: DemonstrationSet) -> None:

@@ -184,11 +184,9 @@ class SerialChain:
                                        flat[..., None] * self.axes)
         motions[..., 3, 3] = 1.0
         frames = np.empty((len(flat), self.n_joints, 4, 4))
-        current = self.origins[0] @ np.eye(4)
-        current = np.broadcast_to(current, (len(flat), 4, 4))
+        current = np.broadcast_to(np.eye(4), (len(flat), 4, 4))
         for i in range(self.n_joints):
-            if i:
-                current = current @ self.origins[i]
+            current = current @ self.origins[i]
             frames[:, i] = current
             current = current @ motions[:, i]
         tip = current @ self.tip
@@ -202,15 +200,19 @@ class SerialChain:
         """Tip position H(q) in the base frame, m; shape (..., 3) for ``q`` (..., n)."""
         return self.forward(q)[..., :3, 3]
 
+    def _columns(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The tip position (..., 3), the world joint axes z_i (..., n, 3) and the linear
+        Jacobian columns (..., n, 3) for a batch ``q`` (..., n)."""
+        frames, tip = self._joint_frames(q)
+        z = np.einsum("...ij,...j->...i", frames[..., :3, :3], self.axes)
+        lever = tip[..., None, :3, 3] - frames[..., :3, 3]
+        linear = np.where(self._revolute[:, None], np.cross(z, lever), z)
+        return tip[..., :3, 3], z, linear
+
     def jacobian(self, q: ArrayLike) -> FloatArray:
         """Geometric Jacobian in the base frame, linear rows first: shape (..., 6, n)."""
-        q = self._check(q)
-        frames, tip = self._joint_frames(q)
-        z = np.einsum("...ij,...j->...i", frames[..., :3, :3], self.axes)  # (..., n, 3)
-        lever = tip[..., None, :3, 3] - frames[..., :3, 3]  # (..., n, 3)
-        revolute = self._revolute[:, None]
-        linear = np.where(revolute, np.cross(z, lever), z)
-        angular = np.where(revolute, z, 0.0)
+        _, z, linear = self._columns(self._check(q))
+        angular = np.where(self._revolute[:, None], z, 0.0)
         return np.concatenate([linear, angular], axis=-1).swapaxes(-1, -2)
 
     def position_jacobian(self, q: ArrayLike) -> FloatArray:
@@ -222,11 +224,8 @@ class SerialChain:
         tick needs); one configuration (n,) takes a path without batch overhead."""
         q = self._check(q)
         if q.ndim > 1:
-            frames, tip = self._joint_frames(q)
-            z = np.einsum("...ij,...j->...i", frames[..., :3, :3], self.axes)
-            lever = tip[..., None, :3, 3] - frames[..., :3, 3]
-            linear = np.where(self._revolute[:, None], np.cross(z, lever), z)
-            return tip[..., :3, 3], linear.swapaxes(-1, -2)
+            tip, _, linear = self._columns(q)
+            return tip, linear.swapaxes(-1, -2)
         sines, versines = np.sin(q), 1.0 - np.cos(q)
         rotation, point = _EYE3, np.zeros(3)
         axes, points = [], []

@@ -60,6 +60,7 @@ from lfd_ros.evaluation.metrics import dtw_distance
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.gmm import GaussianMixture
 from lfd_ros.models.gmr import GaussianMixtureRegression, check_mixture
+from lfd_ros.models.inputs import model_array
 
 if TYPE_CHECKING:
     from lfd_ros.models.assistance_runner import AssistanceRunner
@@ -537,16 +538,16 @@ class AssistanceModel(MotionModel):
         model._check_hyperparameters()
         n_dims = _positive_int("n_dims", data.get("n_dims"), 1)
         n_nodes = int(model.n_phase_nodes)
-        p, m, c = check_mixture(*(_field(data, key) for key in ("priors", "means",
+        p, m, c = check_mixture(*(model_array(data, key) for key in ("priors", "means",
                                                                 "covariances")))
         if m.shape[1] != 1 + 2 * n_dims:
             raise ValueError(f"means: must have shape (K, {1 + 2 * n_dims}), got {m.shape}")
-        nodes = _field(data, "phase_nodes", (n_nodes,))
+        nodes = model_array(data, "phase_nodes", (n_nodes,))
         if (np.diff(nodes) <= 0).any() or nodes[0] != 0.0 or nodes[-1] != 1.0:
             raise ValueError("phase_nodes: must increase strictly from 0 to 1")
         gains = {}
         for key in ("stiffness_nodes", "damping_nodes"):
-            gains[key] = _field(data, key, (n_nodes, n_dims))
+            gains[key] = model_array(data, key, (n_nodes, n_dims))
             if (gains[key] < 0).any():
                 raise ValueError(f"{key}: must be >= 0")
         flags = {key: _flags(data, key, shape) for key, shape in (
@@ -633,20 +634,6 @@ def _axis_names(names: Sequence[str] | None, n_dims: int) -> tuple[str, ...]:
     if len(result) != n_dims or len(set(result)) != n_dims:
         raise ValueError(f"names: must be {n_dims} distinct names, got {list(result)}")
     return result
-
-
-def _field(data: dict[str, Any], key: str, shape: tuple[int, ...] | None = None) -> FloatArray:
-    if key not in data:
-        raise ValueError(f"{key}: missing from the model dict")
-    try:
-        array = np.asarray(data[key], dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"{key}: not a numeric array ({error})") from error
-    if shape is not None and array.shape != shape:
-        raise ValueError(f"{key}: must have shape {shape}, got {array.shape}")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{key}: NaN or inf values")
-    return array
 
 
 def _flags(data: dict[str, Any], key: str, shape: tuple[int, ...]) -> BoolArray:

@@ -260,6 +260,19 @@ class GaussianMixture:
             covs[k] = 0.5 * (cov + cov.T)
         self.covariances_ = covs
 
+    @classmethod
+    def from_parameters(cls, priors: ArrayLike, means: ArrayLike,
+                        covariances: ArrayLike) -> GaussianMixture:
+        """A fitted mixture with these parameters (a model file's): priors (K,), means
+        (K, D), covariances (K, D, D), taken as they are (check them first, e.g. with
+        :func:`lfd_ros.models.gmr.check_mixture`)."""
+        mixture = cls(len(np.asarray(priors)))
+        mixture.priors_ = np.asarray(priors, dtype=np.float64)
+        mixture.means_ = np.asarray(means, dtype=np.float64)
+        mixture.covariances_ = np.asarray(covariances, dtype=np.float64)
+        mixture.n_components_ = len(mixture.priors_)
+        return mixture
+
     # -- evaluation ----------------------------------------------------------------------
 
     def _log_joint(self, x: FloatArray) -> FloatArray:

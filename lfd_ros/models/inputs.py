@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -248,3 +249,25 @@ def finite_or_none(values: ArrayLike | None, size: int) -> FloatArray | None:
     except (TypeError, ValueError):
         return None
     return array if array.shape == (size,) and np.isfinite(array).all() else None
+
+
+def model_array(data: dict[str, Any], key: str, shape: tuple[int, ...] | None = None
+                ) -> FloatArray:
+    """The numeric array ``data[key]`` of a model dict, of ``shape`` when given, finite.
+
+    Raises
+    ------
+    ValueError
+        Naming ``key``: missing, not numeric, of another shape, or NaN/inf values.
+    """
+    if key not in data:
+        raise ValueError(f"{key}: missing from the model dict")
+    try:
+        array = np.asarray(data[key], dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{key}: not a numeric array ({error})") from error
+    if shape is not None and array.shape != shape:
+        raise ValueError(f"{key}: must have shape {shape}, got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{key}: NaN or inf values")
+    return array

@@ -42,8 +42,9 @@ from lfd_ros.errors import MissingNameError
 from lfd_ros.kinematics.bundled import load_chain
 from lfd_ros.kinematics.chain import FloatArray, SerialChain
 from lfd_ros.models.base import MotionModel, MotionRunner, StepResult
-from lfd_ros.models.gmm import GaussianMixture, gaussian_log_density
-from lfd_ros.models.inputs import as_demonstration_set, check_positive
+from lfd_ros.models.gmm import GaussianMixture
+from lfd_ros.models.gmr import check_mixture
+from lfd_ros.models.inputs import as_demonstration_set, check_positive, model_array
 from lfd_ros.models.joint_embedding import Embedding, JointEmbedding
 from lfd_ros.models.synergy_fit import fit_synergies
 
@@ -96,8 +97,9 @@ class JTDS(MotionModel):
         The chain's joints (the state's dimensions).
     chain_ : SerialChain
     embedding_ : JointEmbedding
-    priors_, means_, covariances_ : ndarray
-        The mixture on φ(q): (K,), (K, m), (K, m, m).
+    mixture_ : GaussianMixture
+        The mixture on φ(q); ``priors_`` (K,), ``means_`` (K, m), ``covariances_``
+        (K, m, m) are its parameters.
     synergies_ : ndarray, shape (K, n, n)
     target_ : ndarray, shape (3,)
         The fitted task-space target, m.
@@ -107,7 +109,7 @@ class JTDS(MotionModel):
         Joint-velocity RMSE on the fitting samples, rad/s.
     cv_scores_ : dict of int to float
         Held-out joint-velocity mean squared error per candidate K, (rad/s)² (empty when
-        K was given).
+        K was given, or from one demonstration).
     """
 
     state_feedback = True
@@ -184,15 +186,12 @@ class JTDS(MotionModel):
         embedding = JointEmbedding(self.embedding, self.variance, self._width()).fit(q)
         z = embedding.transform(q)
         owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(positions)])
-        k = self.n_components or self._select_k(z, u, qd, owner)
-        self.cv_scores_ = getattr(self, "_scores", {})
-        gmm = self._mixture(z, k)
-        theta = gmm.predict_proba(z)
-        fit = fit_synergies(theta, u, qd, self.epsilon)
+        self.cv_scores_ = {} if self.n_components else self._held_out_scores(z, u, qd, owner)
+        k = self.n_components or _smallest_near_best(self.cv_scores_)
+        self.mixture_ = self._mixture(z, k)
+        fit = fit_synergies(self.mixture_.predict_proba(z), u, qd, self.epsilon)
         self.names_ = chain.names
         self.chain_, self.embedding_ = chain, embedding
-        self.priors_, self.means_ = gmm.priors_, gmm.means_
-        self.covariances_ = gmm.covariances_
         self.synergies_ = fit.matrices
         self.target_ = np.mean(targets, axis=0)
         self.start_ = np.mean([d.start for d in demos], axis=0)
@@ -205,18 +204,17 @@ class JTDS(MotionModel):
         return GaussianMixture(min(k, len(z)), random_state=self.random_state,
                                reg_covar=1e-4).fit(z)
 
-    def _select_k(self, z: FloatArray, u: FloatArray, qd: FloatArray,
-                  owner: NDArray[np.int_]) -> int:
-        """K by reproduction of held-out demonstrations: for each candidate 1 …
-        ``max_components``, mixture and synergies fitted without one fold of the
-        demonstrations (3 folds, or one per demonstration when fewer), the joint-velocity
-        mean squared error on that fold; the K of the lowest mean over the folds (the
-        smallest within 1 % of it). One demonstration: K = 1."""
+    def _held_out_scores(self, z: FloatArray, u: FloatArray, qd: FloatArray,
+                         owner: NDArray[np.int_]) -> dict[int, float]:
+        """K → the joint-velocity mean squared error on held-out demonstrations, for K = 1 …
+        ``max_components``: mixture and synergies fitted without one fold of the
+        demonstrations (3 folds, or one per demonstration when fewer), averaged over the
+        folds. One demonstration: none (nothing to hold out; K = 1)."""
         demos = np.unique(owner)
-        self._scores: dict[int, float] = {}
         if len(demos) < 2:
-            return 1
+            return {}
         folds = np.array_split(demos, min(3, len(demos)))
+        scores: dict[int, float] = {}
         for k in range(1, self.max_components + 1):
             errors = []
             for fold in folds:
@@ -231,9 +229,8 @@ class JTDS(MotionModel):
                                       fit.matrices, u[test])
                 errors.append(float(np.mean((predicted - qd[test]) ** 2)))
             if errors:
-                self._scores[k] = float(np.mean(errors))
-        best = min(self._scores.values())
-        return min(k for k, score in self._scores.items() if score <= 1.01 * best)
+                scores[k] = float(np.mean(errors))
+        return scores
 
     # -- the system ------------------------------------------------------------------------
 
@@ -244,15 +241,24 @@ class JTDS(MotionModel):
 
     @property
     def n_components_(self) -> int:
-        return len(self.priors_)
+        return self.mixture_.n_components_
+
+    @property
+    def priors_(self) -> FloatArray:
+        return self.mixture_.priors_
+
+    @property
+    def means_(self) -> FloatArray:
+        return self.mixture_.means_
+
+    @property
+    def covariances_(self) -> FloatArray:
+        return self.mixture_.covariances_
 
     def posteriors(self, q: ArrayLike) -> FloatArray:
         """θ(φ(q)), (..., K)."""
         z = np.atleast_2d(self.embedding_.transform(np.asarray(q, dtype=float)))
-        log = np.log(self.priors_) + gaussian_log_density(z, self.means_, self.covariances_)
-        log -= log.max(axis=1, keepdims=True)
-        weights = np.exp(log)
-        out = weights / weights.sum(axis=1, keepdims=True)
+        out = self.mixture_.predict_proba(z)
         return out if np.ndim(q) > 1 else out[0]
 
     def velocity(self, q: ArrayLike, target: ArrayLike | None = None) -> FloatArray:
@@ -310,15 +316,18 @@ class JTDS(MotionModel):
                              f"{list(model.names_)}")
         model.embedding_ = JointEmbedding.from_dict(data["fitted_embedding"])
         n, m = len(model.names_), model.embedding_.n_components_
-        model.priors_ = _array(data, "priors", (-1,))
-        k = len(model.priors_)
-        model.means_ = _array(data, "means", (k, m))
-        model.covariances_ = _array(data, "covariances", (k, m, m))
-        model.synergies_ = _array(data, "synergies", (k, n, n))
-        model.target_ = _array(data, "target", (3,))
-        model.start_ = _array(data, "start", (n,))
+        priors, means, covariances = check_mixture(
+            *(model_array(data, key) for key in ("priors", "means", "covariances")))
+        if means.shape[1] != m:
+            raise ValueError(f"means: {means.shape[1]} coordinates, the embedding has {m}")
+        model.mixture_ = GaussianMixture.from_parameters(priors, means, covariances)
+        k = len(priors)
+        model.synergies_ = model_array(data, "synergies", (k, n, n))
+        model.target_ = model_array(data, "target", (3,))
+        model.start_ = model_array(data, "start", (n,))
         model.training_rmse_ = float(data.get("training_rmse", float("nan")))
         model.solver_converged_ = True
+        model.cv_scores_ = {}
         if not np.allclose(model.synergies_, model.synergies_.swapaxes(1, 2), atol=1e-12):
             raise ValueError("synergies: not symmetric (the certificate does not hold)")
         model.min_eigenvalue_ = float(np.linalg.eigvalsh(model.synergies_).min())
@@ -326,20 +335,15 @@ class JTDS(MotionModel):
             raise ValueError(f"certificate: a synergy matrix has the eigenvalue "
                              f"{model.min_eigenvalue_:.3g} < epsilon {model.epsilon:g} (the "
                              "model is not certified stable)")
-        if not (np.all(model.priors_ > 0) and abs(model.priors_.sum() - 1) < 1e-6):
-            raise ValueError("priors: not positive weights summing to 1")
         return model
 
 
-def _array(data: dict[str, Any], key: str, shape: tuple[int, ...]) -> FloatArray:
-    value = np.array(data[key], dtype=float)
-    try:
-        value = value.reshape(shape)
-    except ValueError:
-        raise ValueError(f"{key}: shape {value.shape} does not fit {shape}") from None
-    if not np.all(np.isfinite(value)):
-        raise ValueError(f"{key}: not finite")
-    return value
+def _smallest_near_best(scores: dict[int, float]) -> int:
+    """The smallest K whose score is within 1 % of the lowest (1 without scores)."""
+    if not scores:
+        return 1
+    best = min(scores.values())
+    return min(k for k, score in scores.items() if score <= 1.01 * best)
 
 
 def _thin(times: FloatArray, rate_hz: float) -> FloatArray:
