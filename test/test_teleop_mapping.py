@@ -316,6 +316,30 @@ def test_bad_parameters_are_refused_at_set_time_and_the_old_ones_kept(
     assert teleop.teleoperation.pid.gains.kp == 2.0
 
 
+def test_a_recording_does_not_start_before_both_arms_have_been_heard(
+        ros: RosHarness, tmp_path: Path) -> None:
+    """The master's publisher is not running (or not discovered yet: its first messages
+    would reach nobody): ``~/record/start`` is refused, naming the topic, until the
+    recorder has had a message from it; then it starts. (It used to start at once, and a
+    CI run lost the first 0.22 s of both arms.)"""
+    sim_slave(ros)
+    teleop = ros.add(TeleopMappingNode, parameter_overrides=teleop_parameters(
+        record_directory=str(tmp_path / "demos")))
+    helper = ros.node("client")
+    assert ros.spin_until(lambda: SLAVE_TOPIC in teleop.recorder._heard, timeout=60)
+    refused = ros.call(helper, Trigger, "/teleop_mapping/record/start")
+    assert refused is not None and not refused.success
+    assert refused.message.startswith("not ready") and MASTER_TOPIC in refused.message
+    assert SLAVE_TOPIC not in refused.message
+    assert not teleop.recorder.recording and not (tmp_path / "demos").exists()
+    ScriptedMaster(ros, np.zeros(7))
+    _, started = record_start(ros, helper)
+    assert started.success and teleop.recorder.recording
+    stopped = ros.call(helper, Trigger, "/teleop_mapping/record/stop")
+    assert stopped is not None and stopped.success
+    assert teleop.recorder.wait(timeout=60) and not teleop.recorder.error
+
+
 def test_a_recording_round_trips_through_read_demonstrations_and_lfd_fit(
         ros: RosHarness, tmp_path: Path) -> None:
     start_pose, end_pose = np.zeros(7), MASTER_POSE * 0.8

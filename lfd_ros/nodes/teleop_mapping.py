@@ -224,7 +224,7 @@ class TeleopMappingNode(Node):
         if self._topics["contact_wrench_topic"]:
             topics.append(RecordedTopic(
                 self.resolve_topic_name(self._topics["contact_wrench_topic"]), WrenchStamped,
-                "geometry_msgs/msg/WrenchStamped"))
+                "geometry_msgs/msg/WrenchStamped", required=False))
         return DemonstrationRecorder(self, topics)
 
     def detach_control_timer(self) -> Callable[[], None]:

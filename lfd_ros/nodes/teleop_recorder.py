@@ -88,11 +88,14 @@ RECORD_BEST_EFFORT_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
 class RecordedTopic:
     """A state topic the recorder subscribes to: its resolved name, its rclpy message
     class and its type name (``sensor_msgs/msg/JointState``); the message starts with a
-    ``std_msgs/Header``."""
+    ``std_msgs/Header``. A ``required`` topic (the arms' states) must have delivered a
+    message before a recording may start; an optional one (a contact wrench) only when it
+    has a publisher."""
 
     name: str
     message_class: Any
     msgtype: str
+    required: bool = True
 
 
 @dataclass
@@ -261,14 +264,24 @@ class DemonstrationRecorder:
         Raises
         ------
         RuntimeError
-            A recording is already running, or a recorded topic has publishers none of
-            whose messages has reached the recorder yet (starting then would lose the
-            first messages: call again).
+            A recording is already running, or a required topic (or an optional one with
+            a publisher) has not yet delivered a message to the recorder (starting then
+            would lose the first messages: call again).
         FileExistsError
             A bag of that name exists.
         """
         if self.recording:
             raise RuntimeError(f"already recording into {self.path}")
+        self._match_publishers()
+        # A publisher the recorder has not matched yet sends its messages to nobody: a
+        # recording started then would lose its first ones (a whole arm's, when that
+        # arm's publisher is not even discovered yet).
+        unmatched = [topic.name for topic in self._topics if topic.name not in self._heard
+                     and (topic.required or self.node.count_publishers(topic.name) > 0)]
+        if unmatched:
+            raise RuntimeError(f"not ready: no message from {', '.join(unmatched)} has "
+                               "reached the recorder yet (its publisher is not running, "
+                               "or not matched yet); call ~/record/start again")
         folder = Path(directory).expanduser()
         folder.mkdir(parents=True, exist_ok=True)
         now = time.time()
@@ -277,13 +290,6 @@ class DemonstrationRecorder:
         path = folder / stem
         if path.exists() or (folder / ".writing" / stem).exists():
             raise FileExistsError(f"{path} exists")
-        self._match_publishers()
-        unmatched = [topic.name for topic in self._topics if topic.name not in self._heard
-                     and self.node.count_publishers(topic.name) > 0]
-        if unmatched:  # the publishers are known, but nothing has reached the recorder yet
-            raise RuntimeError(f"not ready: no message from {', '.join(unmatched)} has "
-                               "reached the recorder yet (its subscriptions are still being "
-                               "matched); call ~/record/start again")
         stream = BagStream(path, self._written)
         start_ns = time.time_ns()
         stream.put_message(MARKER_TOPIC, conv.BOOL, start_ns * 1e-9,
