@@ -50,3 +50,8 @@ generator:
     # ~/goal outside them is refused, and no command leaves them ([] = none). Panda:
     workspace_lower: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973]
     workspace_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973]
+    # Task-space goal bounds (x, y, z in the model's base frame, m) for a model whose
+    # goal is a tool point (JT-DS): a goal outside them, or beyond the arm's reach, is
+    # refused ([] = the reach only). A box in front of the Panda:
+    task_workspace_lower: [-0.9, -0.9, 0.0]
+    task_workspace_upper: [0.9, 0.9, 1.2]

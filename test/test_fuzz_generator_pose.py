@@ -1,4 +1,4 @@
-"""Fuzzing the generator's PoseStamped state input in-process (issue 19, item 2):
+"""Fuzzing the generator's PoseStamped state input and its point and pose goals in-process:
 ``state_source pose`` with the Cartesian DMP of the bundled reach (x y z and the
 quaternion), commanding a TwistStamped; generated poses (NaN/inf/huge positions, unit,
 close-to-unit, near-zero, zero and non-finite quaternions, stamps anywhere).
@@ -17,8 +17,9 @@ import time
 import message_strategies as ms
 import numpy as np
 from fuzz_rig import Outputs, RefusalLog, Rosout, all_zero, answers, pump, steady_stamp_publisher
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from hypothesis import example, given, settings
+from hypothesis import strategies as st
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 from test_nodes import reach_model_json
@@ -95,5 +96,86 @@ def test_any_pose_state_is_survived_and_refused_as_the_contract_says(ros: RosHar
 
     feed()
     assert moves(), "after the garbage, a valid pose did not move the generator again"
+    assert answers(ros, "/generator")
+    log.assert_clean()
+
+
+@st.composite
+def point_stampeds(draw: st.DrawFn) -> PointStamped:
+    """A PointStamped goal: near START or anywhere (NaN, inf, huge), a frame of three."""
+    msg = PointStamped()
+    msg.header.stamp = draw(ms.stamps())
+    msg.header.frame_id = draw(st.sampled_from(["", "base_link", "other"]))
+    if draw(st.booleans()):
+        x, y, z = (v + draw(st.floats(-0.05, 0.05)) for v in START[:3])
+    else:
+        x, y, z = draw(st.lists(ms.any_float, min_size=3, max_size=3))
+    msg.point.x, msg.point.y, msg.point.z = x, y, z
+    return msg
+
+
+def test_any_goal_point_or_pose_is_survived_and_a_bad_one_refused_and_logged(
+        ros: RosHarness) -> None:
+    """``~/goal_pose`` and ``~/goal_point`` with generated messages, for a pose model
+    (x y z and the quaternion; goals in ``pose_frame`` base_link): a pose goal is used when
+    the contract allows it (finite position, a unit quaternion, frame empty or base_link),
+    else refused and logged; a point is always refused (it has no orientation) and logged;
+    every twist stays finite and within the speed limit; a valid goal afterwards is used."""
+    twists = Outputs(ros, TwistStamped, TWIST_TOPIC, twist_values)
+    rosout = Rosout(ros, "generator")
+    log = RefusalLog(ros, rosout)
+    source = ros.node("fuzz_source")
+    state = source.create_publisher(PoseStamped, STATE_TOPIC, 10)
+    goal_pose = source.create_publisher(PoseStamped, "/generator/goal_pose", 10)
+    goal_point = source.create_publisher(PointStamped, "/generator/goal_point", 10)
+    source.create_publisher(String, "/learner/model", MODEL_QOS).publish(
+        String(data=reach_model_json()))
+    generator = ros.add(GeneratorNode, parameter_overrides=[
+        P("rate_hz", value=100.0), P("state_source", value="pose"),
+        P("state_topic", value=STATE_TOPIC), P("outputs", value=["twist"]),
+        P("max_velocity", value=[MAX_SPEED]), P("state_timeout", value=0.5)])
+    assert ros.spin_until(lambda: generator._control is not None, 90)
+
+    def check_twists(since: float) -> None:
+        values = twists.since(since)
+        if values.size:
+            assert np.isfinite(values).all(), f"a non-finite twist: {values}"
+            speeds = np.linalg.norm(values[:, :3], axis=1)
+            assert (speeds <= MAX_SPEED * (1 + 1e-9)).all(), f"speed {speeds.max()} m/s"
+
+    @settings(max_examples=15)
+    @given(msg=ms.pose_stampeds(near=START[:3]))
+    def feed_pose(msg: PoseStamped) -> None:
+        started = time.monotonic()
+        before = np.array(generator._control.goal)
+        goal_pose.publish(msg)
+        pump(ros, lambda: state.publish(pose(START)), 0.2)
+        check_twists(started)
+        problem = ms.pose_problem(msg) or (
+            "another frame" if msg.header.frame_id == "other" else None)
+        if problem is not None:
+            np.testing.assert_array_equal(generator._control.goal, before)
+            log.check(["/generator/goal_pose"], started, problem, msg, LINES_PER_BURST)
+
+    @settings(max_examples=10)
+    @given(msg=point_stampeds())
+    def feed_point(msg: PointStamped) -> None:
+        started = time.monotonic()
+        before = np.array(generator._control.goal)
+        goal_point.publish(msg)
+        pump(ros, lambda: state.publish(pose(START)), 0.2)
+        check_twists(started)
+        np.testing.assert_array_equal(generator._control.goal, before)
+        log.check(["/generator/goal_point"], started, "a point for a pose goal", msg,
+                  LINES_PER_BURST)
+
+    feed_pose()
+    feed_point()
+    valid = pose([START[0] + 0.02, START[1], START[2], *START[3:]])
+    valid.header.frame_id = "base_link"
+    goal_pose.publish(valid)
+    assert ros.spin_until(lambda: np.allclose(generator._control.goal[:3],
+                                              [START[0] + 0.02, *START[1:3]]), 30), \
+        "a valid goal pose after the garbage was not used"
     assert answers(ros, "/generator")
     log.assert_clean()

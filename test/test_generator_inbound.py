@@ -148,29 +148,3 @@ def test_a_model_arriving_while_the_newest_state_is_a_grippers_is_taken(
     robot.message = JointState(name=ARM, position=list(ARM_START))
     assert ros.spin_until(robot.publishing(
         lambda: len(commands.messages) > 10 and commands.values()[-1].any()), 60)
-
-
-def test_a_jtds_model_is_refused_with_its_reason_and_the_next_model_is_taken(
-        ros: RosHarness) -> None:
-    """A JT-DS model (a task-space goal the generator cannot run yet) on the model topic is
-    refused with a reason, nothing is commanded for it, and a joint-space model after it
-    drives the arm."""
-    from test_jtds import demonstrations
-
-    from lfd_ros.models.jtds import JTDS
-    from lfd_ros.models.serialization import model_to_json
-
-    jtds = model_to_json(JTDS(2, embedding="none").fit(demonstrations(count=3)))
-    commands = Recorder(ros, Float64MultiArray, VELOCITY_TOPIC)
-    robot = FakeRobot(ros)
-    robot.message = JointState(name=ARM, position=list(ARM_START))
-    generator = ros.add(GeneratorNode, parameter_overrides=[P("rate_hz", value=100.0)])
-    publisher = model_publisher(ros)
-    publisher.publish(String(data=jtds))
-    assert ros.spin_until(robot.publishing(lambda: "goal needs 7" in generator._last_refusal),
-                          60), generator._last_refusal
-    assert generator.model is None
-    assert not commands.messages or not commands.values().any()
-    publisher.publish(String(data=arm_model_json()))
-    assert ros.spin_until(robot.publishing(
-        lambda: len(commands.messages) > 10 and commands.values()[-1].any()), 60)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -13,6 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from lfd_ros.control.conditions import ConditionLog
+from lfd_ros.data.conversions import POSE_NAMES
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import InputError, MissingNameError
 from lfd_ros.inbound import (
@@ -25,7 +27,10 @@ from lfd_ros.inbound import (
     check_vector,
     check_wrench,
     parse_model_json,
+    point_coordinates,
+    pose_coordinates,
     read_model_file,
+    stamped_goal,
 )
 from lfd_ros.inbound.stamps import AHEAD, BEHIND, STAMPED, UNSTAMPED
 from lfd_ros.models.dmp import DMP
@@ -243,3 +248,39 @@ def test_an_update_too_soon_for_a_line_is_said_once_the_interval_has_passed() ->
     (line,) = log.due(1.0)
     assert line.text == "refused: nan (for 1.0 s)" and line.key == "/cmd"
     assert log.due(2.5) == []  # nothing new since: no more reminders
+
+
+# --------------------------------------------------------------------------- point / pose goals
+
+
+def test_a_point_or_pose_goal_gives_the_models_coordinates_in_its_frame() -> None:
+    point = stamped_goal(point_coordinates(0.4, -0.1, 0.3), "", ("x", "y", "z"),
+                         "panda_link0", "/g")
+    np.testing.assert_array_equal(point, [0.4, -0.1, 0.3])
+    pose = pose_coordinates([0.4, -0.1, 0.3, 0.0, 0.0, 0.0, 1.02], "/g")  # normalised
+    np.testing.assert_allclose(
+        stamped_goal(pose, "/panda_link0", POSE_NAMES, "panda_link0", "/g"),
+        [0.4, -0.1, 0.3, 0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(  # a tool-point goal from a pose: its position
+        stamped_goal(pose, "panda_link0", ("x", "y", "z"), "panda_link0", "/g"),
+        [0.4, -0.1, 0.3])
+
+
+@pytest.mark.parametrize(("coordinates", "frame_id", "names", "reason"), [
+    ({"x": 0.1, "y": 0.2, "z": 0.3}, "world", ("x", "y", "z"),
+     "/g: header.frame_id: is 'world'; goals are taken in 'base'"),
+    ({"x": 0.1, "y": 0.2, "z": 0.3}, "", ("x", "y", "z", "qx", "qy", "qz", "qw"),
+     "/g: goal: gives x, y, z; the model's goal needs x, y, z, qx"),
+    ({"x": 0.1, "y": 0.2, "z": 0.3}, "", ("j1", "j2"), "needs j1, j2"),
+    ({"x": 0.1, "y": float("inf"), "z": 0.3}, "", ("x", "y", "z"), "/g: goal[1]: y is inf"),
+])
+def test_a_point_goal_in_another_frame_or_without_the_coordinates_is_refused(
+        coordinates: dict[str, float], frame_id: str, names: tuple[str, ...],
+        reason: str) -> None:
+    with pytest.raises(InputError, match=re.escape(reason)):
+        stamped_goal(coordinates, frame_id, names, "base", "/g")
+
+
+def test_a_pose_goal_with_a_zero_quaternion_is_refused() -> None:
+    with pytest.raises(InputError, match="orientation"):
+        pose_coordinates([0.4, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0], "/g")

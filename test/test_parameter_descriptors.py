@@ -78,7 +78,9 @@ LEFT_OUT = {
 
 #: Parameters whose YAML value is the file's example setup, not the node's default.
 EXAMPLE_VALUES = {
-    "generator": {"workspace_lower", "workspace_upper"},  # the Panda's joint limits
+    # the Panda's joint limits, a task-space box in front of it
+    "generator": {"workspace_lower", "workspace_upper", "task_workspace_lower",
+                  "task_workspace_upper"},
     "sim_robot": {"joint_names", "initial_positions", "position_lower", "position_upper",
                   "velocity_limits"},
     "teleop_mapping": {"master_joints", "slave_joints", "master_index", "sign", "offset",

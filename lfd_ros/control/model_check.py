@@ -19,7 +19,7 @@ from lfd_ros.models.base import MotionModel
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["ModelCheckError", "check_goal", "dry_run", "model_starts"]
+__all__ = ["ModelCheckError", "check_goal", "check_model_goal", "dry_run", "model_starts"]
 
 #: Largest magnitude a dry run's reference or velocity may reach (units, units/s): far
 #: beyond any robot's joint or Cartesian range, so only a broken model exceeds it.
@@ -44,6 +44,40 @@ def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray,
         details = ", ".join(f"{names[i]} = {g[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
                             for i in np.flatnonzero(outside))
         raise ModelCheckError(f"{what} is outside the workspace bounds: {details}")
+
+
+def check_model_goal(model: MotionModel, goal: ArrayLike, lower: FloatArray,
+                     upper: FloatArray, task_lower: ArrayLike | None = None,
+                     task_upper: ArrayLike | None = None, what: str = "goal") -> FloatArray:
+    """The goal of ``model`` (its own, or one given for a run), checked; returned as an
+    array.
+
+    A goal in the state's space (one value per dimension) must lie inside the workspace
+    bounds ``[lower, upper]`` (D,) (:func:`check_goal`). A goal in the model's
+    :attr:`~lfd_ros.models.base.MotionModel.task_space` (JT-DS: the tool point x, y, z in
+    the base frame, m) must lie inside the task-space bounds ``[task_lower, task_upper]``
+    (each None: unbounded) and within the arm's reach.
+
+    Raises
+    ------
+    ModelCheckError
+        Wrong length, NaN/inf, outside the bounds or beyond the reach; the message names
+        the coordinate and the bound.
+    """
+    task = model.task_space
+    if task is None:
+        check_goal(goal, tuple(model.names_), lower, upper, what)
+        return np.asarray(goal, dtype=np.float64)
+    n = len(task.names)
+    low = np.full(n, -np.inf) if task_lower is None else np.asarray(task_lower, dtype=float)
+    high = np.full(n, np.inf) if task_upper is None else np.asarray(task_upper, dtype=float)
+    check_goal(goal, task.names, low, high, f"{what} (a task-space point in {task.frame})")
+    point = np.asarray(goal, dtype=np.float64)
+    distance = float(np.linalg.norm(point))
+    if distance > task.reach:
+        raise ModelCheckError(f"{what} {np.round(point, 4).tolist()} is {distance:.3f} m from "
+                              f"{task.frame}, beyond the arm's reach ({task.reach:.3f} m)")
+    return point
 
 
 def dry_run(model: MotionModel, starts: list[FloatArray], dt: float, ticks: int = 50) -> None:

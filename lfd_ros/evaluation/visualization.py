@@ -2,8 +2,10 @@
 are built in :mod:`lfd_ros.nodes.markers`).
 
 Markers are drawn for models whose dimensions include Cartesian positions (``x``, ``y``,
-optionally ``z``: planar or pose models); joint-space models get none (joint angles are
-not places in RViz's world). A :class:`MarkerScene` holds:
+optionally ``z``: planar or pose models), and for a joint-space model whose goal is a tool
+point (JT-DS: its :attr:`~lfd_ros.models.base.MotionModel.task_space`), drawn as the tool
+point's path through the forward kinematics (:func:`to_view`); other joint-space models
+get none (joint angles are not places in RViz's world). A :class:`MarkerScene` holds:
 
 - ``demonstrations``: one (T, 3) polyline per demonstration;
 - ``path``: the planned path from the current state, (T, 3);
@@ -31,7 +33,7 @@ from lfd_ros.models.dynamical_system import DynamicalSystemModel
 FloatArray = NDArray[np.float64]
 
 __all__ = ["POSITION_NAMES", "MarkerScene", "draws_markers", "field_arrows", "has_field",
-           "to_points"]
+           "to_points", "to_view", "view_names"]
 
 POSITION_NAMES = ("x", "y", "z")
 
@@ -39,6 +41,20 @@ POSITION_NAMES = ("x", "y", "z")
 def draws_markers(names: Sequence[str]) -> bool:
     """Whether a model of dimensions ``names`` gets markers: it has x and y."""
     return {"x", "y"} <= set(names)
+
+
+def view_names(model: MotionModel) -> tuple[str, ...]:
+    """The coordinates ``model`` is drawn in: its task space's (the tool point of JT-DS),
+    else its state's."""
+    return model.goal_names
+
+
+def to_view(model: MotionModel, states: ArrayLike) -> FloatArray:
+    """States of ``model`` (T, D) or (D,) in the coordinates of :func:`view_names`: the
+    tool point through the task space's forward kinematics, else the states as they are."""
+    values = np.asarray(states, dtype=np.float64)
+    task = model.task_space
+    return values if task is None else np.asarray(task.position(values), dtype=np.float64)
 
 
 def has_field(model: MotionModel) -> bool:
@@ -126,13 +142,13 @@ class MarkerScene:
     def static(cls, model: MotionModel, demonstrations: Sequence[ArrayLike] = (),
                goal: ArrayLike | None = None, arrows: bool = True, per_axis: int = 9,
                around: Sequence[ArrayLike] = ()) -> MarkerScene:
-        """The latched part for ``model``: its demonstrations (model-space (T, D) each), its
-        goal (default the model's), and the field's arrows (when ``arrows`` and the model
-        has a drawable field) around both and the model-space points ``around`` (e.g. the
-        current state)."""
-        names = tuple(model.names_)
+        """The latched part for ``model``: its demonstrations (model-space (T, D) each,
+        drawn in :func:`view_names`), its goal (default the model's), and the field's
+        arrows (when ``arrows`` and the model has a drawable field) around both and the
+        model-space points ``around`` (e.g. the current state)."""
+        names = view_names(model)
         goal_values = np.asarray(model.goal if goal is None else goal, dtype=np.float64)
-        scene = cls([to_points(d, names) for d in demonstrations],
+        scene = cls([to_points(to_view(model, d), names) for d in demonstrations],
                     goal=to_points(goal_values, names))
         if arrows and has_field(model):
             scene.arrow_starts, scene.arrow_ends = field_arrows(

@@ -7,10 +7,16 @@ built from a URDF (``robot_description``) or a DH table, and the bundled arms.
     panda.position_jacobian(q)      # (3, 7), m/rad
 """
 
-from lfd_ros.kinematics.bundled import BUNDLED_ROBOTS, bundled_chain, bundled_urdf, load_chain
+from lfd_ros.kinematics.bundled import (
+    BUNDLED_ROBOTS,
+    bundled_chain,
+    bundled_urdf,
+    is_urdf_text,
+    load_chain,
+)
 from lfd_ros.kinematics.chain import JointKind, SerialChain
 from lfd_ros.kinematics.dh import chain_from_dh
 from lfd_ros.kinematics.urdf import chain_from_urdf
 
 __all__ = ["BUNDLED_ROBOTS", "JointKind", "SerialChain", "bundled_chain", "bundled_urdf",
-           "chain_from_dh", "chain_from_urdf", "load_chain"]
+           "chain_from_dh", "chain_from_urdf", "is_urdf_text", "load_chain"]

@@ -10,7 +10,7 @@ from lfd_ros.errors import RobotDescriptionError
 from lfd_ros.kinematics.chain import SerialChain
 from lfd_ros.kinematics.urdf import MAX_URDF_BYTES, chain_from_urdf
 
-__all__ = ["BUNDLED_ROBOTS", "bundled_chain", "bundled_urdf", "load_chain"]
+__all__ = ["BUNDLED_ROBOTS", "bundled_chain", "bundled_urdf", "is_urdf_text", "load_chain"]
 
 #: name → (base link, flange link)
 BUNDLED_ROBOTS: dict[str, tuple[str, str]] = {
@@ -36,10 +36,17 @@ def bundled_chain(name: str, base_link: str | None = None,
                            source=f"bundled robot {name}")
 
 
+def is_urdf_text(robot: str) -> bool:
+    """Whether ``robot`` is a URDF document itself (what ``/robot_description`` carries),
+    not a robot's name or a file's path."""
+    return robot.lstrip().startswith("<")
+
+
 def load_chain(robot: str, base_link: str = "", tip_link: str = "") -> SerialChain:
-    """The chain of ``robot``: a bundled robot's name (:data:`BUNDLED_ROBOTS`) or the path of
-    a URDF file; ``base_link`` and ``tip_link`` ("" = a bundled robot's base and flange; a
-    URDF file needs both).
+    """The chain of ``robot``: a bundled robot's name (:data:`BUNDLED_ROBOTS`), the path of
+    a URDF file, or a URDF document (:func:`is_urdf_text`: the ``/robot_description`` of a
+    running robot stack); ``base_link`` and ``tip_link`` ("" = a bundled robot's base and
+    flange; a URDF file or document needs both).
 
     Raises
     ------
@@ -49,6 +56,11 @@ def load_chain(robot: str, base_link: str = "", tip_link: str = "") -> SerialCha
     """
     if robot in BUNDLED_ROBOTS:
         return bundled_chain(robot, base_link or None, tip_link or None)
+    if is_urdf_text(robot):
+        if not (base_link and tip_link):
+            raise RobotDescriptionError("a robot description (URDF text) needs base_link and "
+                                        "tip_link (the links the chain runs between)")
+        return chain_from_urdf(robot, base_link, tip_link, source="robot description")
     path = Path(robot).expanduser()
     if not path.is_file():
         raise RobotDescriptionError(f"robot {robot!r} is neither a bundled robot ("

@@ -247,6 +247,15 @@ class SerialChain:
         linear[~self._revolute] = z[~self._revolute]
         return tip, linear.T
 
+    @property
+    def reach(self) -> float:
+        """An upper bound of the tip's distance from the base origin, m: the lengths of the
+        fixed offsets between the joints summed (plus the prismatic strokes)."""
+        strokes = np.where(self._revolute, 0.0, np.maximum(np.abs(self.lower),
+                                                           np.abs(self.upper)))
+        return float(np.linalg.norm(self.origins[:, :3, 3], axis=1).sum()
+                     + np.linalg.norm(self.tip[:3, 3]) + strokes.sum())
+
     def within_limits(self, q: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
         """Whether every joint of ``q`` (..., n) is within its limits shrunk by ``margin``."""
         q = self._check(q)

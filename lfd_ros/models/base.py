@@ -22,6 +22,8 @@ Conventions: states are 1-D arrays of shape ``(D,)`` in the units of the demonst
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -46,6 +48,31 @@ class StepResult(NamedTuple):
     position: FloatArray
     velocity: FloatArray
     done: bool
+
+
+@dataclass(frozen=True)
+class TaskSpace:
+    """Where the goal of a model lives when it is not the state's own space: a tool point
+    of a robot whose state is its joints (JT-DS). The goal (and ``set_goal``) then has the
+    coordinates ``names`` in ``frame``, m, instead of one value per state dimension.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The goal's coordinates (``x, y, z``).
+    frame : str
+        The frame the goal is given in (the chain's base link).
+    position : callable
+        The tool point of states (..., D) → (..., len(names)), m (forward kinematics).
+    reach : float
+        How far from the frame's origin the tool point can get, m (a goal beyond it is
+        unreachable).
+    """
+
+    names: tuple[str, ...]
+    frame: str
+    position: Callable[[ArrayLike], FloatArray]
+    reach: float
 
 
 class MotionRunner(ABC):
@@ -124,10 +151,23 @@ class MotionModel(ABC):
         return len(self.names_)
 
     @property
+    def task_space(self) -> TaskSpace | None:
+        """The space of the goal when it is not the state's (JT-DS: a tool point), else
+        None: the goal has one value per state dimension."""
+        return None
+
+    @property
+    def goal_names(self) -> tuple[str, ...]:
+        """The coordinates of :attr:`goal` (and of a runner's ``set_goal``): the state's
+        dimensions, or the task space's."""
+        task = self.task_space
+        return tuple(self.names_) if task is None else task.names
+
+    @property
     @abstractmethod
     def goal(self) -> FloatArray:
-        """The fitted (demonstrated) goal, shape (D,); read-only — a run's own goal is
-        :attr:`MotionRunner.goal`."""
+        """The fitted (demonstrated) goal, shape (D,) (in the :attr:`task_space` when the
+        model has one); read-only — a run's own goal is :attr:`MotionRunner.goal`."""
 
     @abstractmethod
     def runner(self) -> MotionRunner:

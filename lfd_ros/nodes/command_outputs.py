@@ -388,13 +388,15 @@ def planned_path(model: MotionModel, state: FloatArray, period: float,
 
 def path_preview(model: MotionModel, state: FloatArray, period: float, frame: str,
                  stamp: Any, max_poses: int = 500, goal: FloatArray | None = None,
-                 positions: FloatArray | None = None) -> Path:
+                 positions: FloatArray | None = None,
+                 names: tuple[str, ...] | None = None) -> Path:
     """``~/path``: the motion ``model`` plans from ``state`` (D,) towards ``goal``
-    (:func:`planned_path`, unless its ``positions`` are given) as a ``nav_msgs/Path`` of
-    at most about ``max_poses`` poses in ``frame``, for a model with x/y(/z) dimensions."""
+    (:func:`planned_path`, unless its ``positions`` are given, in the coordinates
+    ``names``, default the model's) as a ``nav_msgs/Path`` of at most about ``max_poses``
+    poses in ``frame``, for a model with x/y(/z) dimensions (or a tool point's)."""
     if positions is None:
         positions = planned_path(model, state, period, goal)
-    slots = _PoseSlots(tuple(model.names_), "~/path")
+    slots = _PoseSlots(names or tuple(model.names_), "~/path")
     message = Path()
     message.header.stamp, message.header.frame_id = stamp, frame
     for position in positions[:: max(1, len(positions) // max_poses)]:

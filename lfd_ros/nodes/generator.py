@@ -16,8 +16,11 @@ Inputs: the model (``model_topic``, a ``std_msgs/String`` with the model JSON, l
 or ``model_file``, read at start), the state (``state_source``: ``joint_state`` —
 ``sensor_msgs/JointState`` by joint name; ``pose`` — ``geometry_msgs/PoseStamped``;
 ``tf`` — ``base_frame`` → ``tip_frame``), a goal override ``~/goal``
-(``std_msgs/Float64MultiArray``, one value per model dimension), and ``~/start`` /
-``~/stop`` (``std_srvs/Trigger``).
+(``std_msgs/Float64MultiArray``, one value per coordinate of the model's goal: per state
+dimension, or x, y, z for a model whose goal is a tool point — JT-DS), ``~/goal_point``
+(``geometry_msgs/PointStamped``) and ``~/goal_pose`` (``geometry_msgs/PoseStamped``) —
+the same goal as a point or pose, in the model's base frame (JT-DS: its chain's base link;
+others: ``pose_frame``) —, and ``~/start`` / ``~/stop`` (``std_srvs/Trigger``).
 
 Outputs (``outputs``, one or more; :mod:`lfd_ros.nodes.command_outputs`):
 ``velocity_commands`` (Float64MultiArray in ``controller_joints`` order, for ros2_control
@@ -33,7 +36,8 @@ while the state is older than ``state_timeout`` or the loop itself stalled longe
 on stop and on shutdown (never depending on the state); a model is refused, with the
 reason, and the previous one kept, when its dimension names do not match the state, its
 goal is outside the workspace bounds, or its dry run (start and a few ticks, the model
-unchanged) fails or produces NaN/inf; a goal on ``~/goal`` outside the bounds is refused; a new
+unchanged) fails or produces NaN/inf; a goal outside the bounds (a task-space goal: outside
+``task_workspace_*`` or the arm's reach), of the wrong length or frame is refused; a new
 model takes over from the current state (hot swap), its command ramping up from zero within
 the acceleration limit (never on from the last command sent: after any gap — a stalled
 loop, a stale state, a swap, a stop/start — the ramp starts from zero).
@@ -69,6 +73,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Path
 from numpy.typing import NDArray
 from rcl_interfaces.msg import SetParametersResult
@@ -81,12 +86,16 @@ from lfd_ros.control.model_check import ModelCheckError
 from lfd_ros.control.step import ControlOutput, ControlStep, StateSample
 from lfd_ros.control.tick_statistics import TickStatistics
 from lfd_ros.errors import LfdError
-from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
+from lfd_ros.evaluation.visualization import MarkerScene, draws_markers, to_view, view_names
 from lfd_ros.inbound import (
     check_multi_array,
     check_per_dimension,
+    point_coordinates,
+    pose_coordinates,
     read_model_file,
+    stamped_goal,
 )
+from lfd_ros.inbound.geometry import pose_vector
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.command_outputs import CommandOutputs, path_preview, planned_path
 from lfd_ros.nodes.condition_logger import ConditionLogger
@@ -247,6 +256,11 @@ class GeneratorNode(Node):
                                    self._max_model_bytes)
         self._goal_topic = self.resolve_topic_name("~/goal")
         self.create_subscription(Float64MultiArray, self._goal_topic, self._on_goal, 10)
+        self._goal_point_topic = self.resolve_topic_name("~/goal_point")
+        self.create_subscription(PointStamped, self._goal_point_topic, self._on_goal_point,
+                                 10)
+        self._goal_pose_topic = self.resolve_topic_name("~/goal_pose")
+        self.create_subscription(PoseStamped, self._goal_pose_topic, self._on_goal_pose, 10)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self._done_publisher = self.create_publisher(Bool, "~/motion_done", MODEL_QOS)
@@ -401,17 +415,44 @@ class GeneratorNode(Node):
 
     @_guarded
     def _on_goal(self, msg: Float64MultiArray) -> None:
-        if self.model is None or self._control is None:
-            self._log.update(self._goal_topic, f"{self._goal_topic} ignored: no model yet")
+        self._take_goal(self._goal_topic, lambda model: check_multi_array(
+            msg, self._goal_topic, model.goal_names))
+
+    @_guarded
+    def _on_goal_point(self, msg: PointStamped) -> None:
+        p = msg.point
+        self._take_goal(self._goal_point_topic, lambda model: stamped_goal(
+            point_coordinates(p.x, p.y, p.z), msg.header.frame_id, model.goal_names,
+            self._goal_frame(model), self._goal_point_topic))
+
+    @_guarded
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        self._take_goal(self._goal_pose_topic, lambda model: stamped_goal(
+            pose_coordinates(pose_vector(msg.pose), self._goal_pose_topic),
+            msg.header.frame_id, model.goal_names, self._goal_frame(model),
+            self._goal_pose_topic))
+
+    def _goal_frame(self, model: MotionModel) -> str:
+        """The frame goal points and poses are taken in: the model's task space's (JT-DS:
+        the chain's base link), else ``pose_frame``."""
+        task = model.task_space
+        return task.frame if task is not None else str(self._values["pose_frame"])
+
+    def _take_goal(self, topic: str, values_of: Callable[[MotionModel], FloatArray]) -> None:
+        """A goal from ``topic``: its values for the running model (``values_of``), checked
+        against the bounds, then the run's goal; refused (logged once, the goal kept)
+        when anything is wrong."""
+        model, control = self.model, self._control
+        if model is None or control is None:
+            self._log.update(topic, f"{topic} ignored: no model yet")
             return
         try:
-            goal = vet_goal(check_multi_array(msg, self._goal_topic, tuple(self.model.names_)),
-                            self._control)
+            goal = vet_goal(values_of(model), control, self._values, what=topic)
         except (LfdError, ModelCheckError) as err:
-            self._log.refused(self._goal_topic, err)
+            self._log.refused(topic, err)
             return
-        self._log.accepted(self._goal_topic)
-        self._control.set_goal(goal)
+        self._log.accepted(topic)
+        control.set_goal(goal)
         if self.mode == "done":
             self.mode = "idle"
         sample = self._sample()
@@ -631,13 +672,15 @@ class GeneratorNode(Node):
         if model is not self._drawn_model:
             self._markers.publish_static(model, control, lambda: around)
             self._drawn_model = model
-        if state is None or not draws_markers(model.names_):
+        names = view_names(model)
+        if state is None or not draws_markers(names):
             return
-        positions = planned_path(model, state, self.period, goal)
+        positions = to_view(model, planned_path(model, state, self.period, goal))
+        frame = self._goal_frame(model)
         self._path_publisher.publish(path_preview(
-            model, state, self.period, self._values["pose_frame"], stamp, goal=goal,
-            positions=positions))
-        self._markers.update_path(positions, model.names_, goal)
+            model, state, self.period, frame, stamp, goal=goal, positions=positions,
+            names=names))
+        self._markers.update_path(positions, names, goal)
 
     def statistics(self) -> dict[str, float]:
         """Rate, tick times, delay and speed over the last 5 s (``TickStatistics.summary``)."""

@@ -6,20 +6,24 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
 from rclpy.parameter import Parameter
 
 from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 from lfd_ros.control.step import ControlSettings
 from lfd_ros.data import conversions as conv
 from lfd_ros.inbound import MAX_MODEL_BYTES, check_per_dimension
+from lfd_ros.models.jtds import TASK_NAMES
 from lfd_ros.nodes.parameters import Spec, in_range, one_of, subset_of
 
 __all__ = ["OUTPUTS", "PER_DIMENSION", "SPECS", "STATE_SOURCES", "control_settings", "limits",
-           "norm_groups", "safety_for", "validate"]
+           "norm_groups", "safety_for", "task_bounds", "validate"]
 
 OUTPUTS = ("velocity_commands", "position_commands", "twist", "pose", "joint_state",
            "trajectory")
 STATE_SOURCES = ("joint_state", "pose", "tf")
+FloatArray = NDArray[np.float64]
 STRINGS = Parameter.Type.STRING_ARRAY
 DOUBLES = Parameter.Type.DOUBLE_ARRAY
 
@@ -90,6 +94,11 @@ SPECS = (
          list_type=DOUBLES),
     Spec("workspace_upper", [], "upper workspace bound per dimension ([] = none)",
          list_type=DOUBLES),
+    Spec("task_workspace_lower", [], "lower bound of a task-space goal (x, y, z in the "
+         "model's base frame, m) for a model whose goal is a tool point (JT-DS) ([] = the "
+         "arm's reach only; one value for all three)", list_type=DOUBLES),
+    Spec("task_workspace_upper", [], "upper bound of a task-space goal (x, y, z, m; [] = the "
+         "arm's reach only; one value for all three)", list_type=DOUBLES),
     Spec("speed_scaling", 1.0, "speed override in [0, 1]", check=in_range(0.0, 1.0)),
     Spec("tracking_gain", 5.0, "trajectory models (DMP): v = v_ref + gain (y_ref - y), 1/s",
          check=in_range(0.0, 1e4)),
@@ -136,6 +145,22 @@ def validate(values: dict[str, Any]) -> None:
     lower, upper = values["workspace_lower"], values["workspace_upper"]
     if lower and upper and len(lower) != len(upper):
         raise ValueError("workspace_lower and workspace_upper need the same length")
+    for name in ("task_workspace_lower", "task_workspace_upper"):
+        check_per_dimension(name, values[name], TASK_NAMES)
+    task_lower, task_upper = task_bounds(values)
+    if task_lower is not None and task_upper is not None and (task_lower > task_upper).any():
+        raise ValueError(f"task_workspace_lower {task_lower.tolist()} is above "
+                         f"task_workspace_upper {task_upper.tolist()}")
+
+
+def task_bounds(values: dict[str, Any]) -> tuple[FloatArray | None, FloatArray | None]:
+    """The task-space goal bounds (3,) each of the parameter ``values``, m (None: none)."""
+    def bound(name: str) -> FloatArray | None:
+        given = values[name]
+        return np.broadcast_to(np.asarray(given, dtype=np.float64), (3,)).copy() \
+            if len(given) else None
+
+    return bound("task_workspace_lower"), bound("task_workspace_upper")
 
 
 #: The parameters that hold one value for all dimensions or one per model dimension.

@@ -10,6 +10,11 @@ and ``fit_on_start`` is true, and on every ``~/fit`` request (``std_srvs/Trigger
 with the fit summary as JSON, or failure with the reason). Fitting runs on a worker thread;
 the executor keeps serving callbacks.
 
+A JT-DS model needs the robot's kinematics: ``robot`` names a bundled robot or a URDF
+file, or is ``robot_description`` — then the URDF is the newest one received on
+``robot_description_topic`` (``std_msgs/String``, latched, as robot_state_publisher
+publishes it), waited for up to :data:`DESCRIPTION_WAIT` s when a fit needs it.
+
 The model is published on ``~/model`` (``std_msgs/String``, the model's JSON dict) with
 reliable + transient-local QoS and depth 1, so a generator started later still gets it.
 After it, the fit's summary (:meth:`FitResult.summary` as JSON: model, demonstrations,
@@ -19,6 +24,7 @@ latched the same way.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import warnings
@@ -32,6 +38,8 @@ from std_srvs.srv import Trigger
 
 from lfd_ros.data.preprocessing import Preprocessing
 from lfd_ros.errors import LfdError
+from lfd_ros.kinematics import is_urdf_text
+from lfd_ros.kinematics.urdf import MAX_URDF_BYTES
 from lfd_ros.models import registry
 from lfd_ros.models.serialization import model_to_json
 from lfd_ros.nodes.construction import destroyed_on_failure
@@ -40,6 +48,10 @@ from lfd_ros.nodes.qos import MODEL_QOS
 from lfd_ros.pipeline import FitConfig, FitResult, fit
 
 STRINGS = Parameter.Type.STRING_ARRAY
+#: The ``robot`` that stands for the URDF received on ``robot_description_topic``.
+FROM_TOPIC = "robot_description"
+#: s a fit waits for a robot description that has not arrived yet.
+DESCRIPTION_WAIT = 30.0
 
 
 def model_specs() -> tuple[Spec, ...]:
@@ -85,6 +97,8 @@ SPECS = (
          check=in_range(0.0, 100.0)),
     Spec("trim_threshold", 0.01, "trim still start/end below this speed (0 = keep)",
          check=in_range(0.0, 1e6)),
+    Spec("robot_description_topic", "/robot_description", "std_msgs/String topic of the "
+         "URDF, used when robot is 'robot_description'", read_only=True),
     Spec("output_path", "", "also write the model JSON here ('' = only publish)"),
     Spec("fit_on_start", True, "fit at start when bag_paths is set"),
 )
@@ -131,6 +145,11 @@ class LearnerNode(Node):
         self._busy = threading.Lock()
         self.last_result: FitResult | None = None
         self.create_service(Trigger, "~/fit", self._on_fit)
+        self._description: str | None = None
+        self._description_ready = threading.Event()
+        self._description_topic = self.resolve_topic_name(values["robot_description_topic"])
+        self.create_subscription(String, self._description_topic, self._on_description,
+                                 MODEL_QOS)
         if values["bag_paths"] and values["fit_on_start"]:
             self._start_fit(Future())
 
@@ -139,8 +158,36 @@ class LearnerNode(Node):
         """True while a fit is running."""
         return self._busy.locked()
 
+    def _on_description(self, msg: String) -> None:
+        """A robot description (URDF text) for ``robot: robot_description``; the newest
+        wins. One that is too large or not XML is refused with a log line."""
+        size = len(msg.data.encode())
+        if size > MAX_URDF_BYTES or not is_urdf_text(msg.data):
+            problem = (f"{size} bytes, more than {MAX_URDF_BYTES}" if size > MAX_URDF_BYTES
+                       else "not a URDF document (no XML)")
+            self.get_logger().error(f"{self._description_topic}: refused: {problem}")
+            return
+        first = self._description is None
+        self._description = msg.data
+        self._description_ready.set()
+        if first:
+            self.get_logger().info(f"robot description received on {self._description_topic} "
+                                   f"({size} bytes)")
+
     def _config(self) -> FitConfig:
-        return config_from_parameters(current_values(self, SPECS))
+        """The fit's configuration; ``robot: robot_description`` replaced by the URDF
+        received (waited for up to :data:`DESCRIPTION_WAIT` s)."""
+        config = config_from_parameters(current_values(self, SPECS))
+        uses_robot = any(h.name == "robot" for h in registry.get(config.model).hyperparameters)
+        if not uses_robot or config.hyperparameters.get("robot") != FROM_TOPIC:
+            return config
+        if not self._description_ready.wait(DESCRIPTION_WAIT):
+            raise LfdError(f"robot {FROM_TOPIC}: no robot description received on "
+                           f"{self._description_topic} within {DESCRIPTION_WAIT:g} s (is "
+                           "robot_state_publisher running?)")
+        assert self._description is not None
+        return dataclasses.replace(config, hyperparameters={
+            **config.hyperparameters, "robot": self._description})
 
     def fit_now(self) -> tuple[bool, str]:
         """Fit with the current parameters and publish; ``(success, summary or reason)``.

@@ -45,7 +45,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from lfd_ros.control.step import ControlStep, StateSample
-from lfd_ros.evaluation.visualization import MarkerScene, draws_markers
+from lfd_ros.evaluation.visualization import MarkerScene, draws_markers, view_names
 from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.qos import MODEL_QOS
@@ -175,7 +175,7 @@ class MarkerPublisher:
         gives the state the arrows are drawn around; ``planned``: a scene of the same model
         whose planned path (and goal) to keep. Never raises."""
         self._redraw = None
-        if model is None or control is None or not draws_markers(model.names_):
+        if model is None or control is None or not draws_markers(view_names(model)):
             self.scene = None
             return
         try:

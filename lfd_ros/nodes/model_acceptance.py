@@ -1,7 +1,8 @@
 """Whether the generator takes a new model, and the control step that runs it.
 
 A model is refused (the previous one kept) when the outputs cannot carry its dimensions,
-its goal is outside the workspace bounds, or its dry run (start and a few ticks on a copy,
+its goal is outside the workspace bounds (a task-space goal: the ``task_workspace_*``
+bounds and the arm's reach), or its dry run (start and a few ticks on a copy,
 :func:`lfd_ros.control.model_check.dry_run`) fails. The state does not decide: a newest
 state message that does not name the model's joints (another publisher's joints on a
 shared ``/joint_states``, a malformed message) is no state for it — the dry run starts
@@ -21,14 +22,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from lfd_ros.control.model_check import check_goal, dry_run, model_starts
+from lfd_ros.control.model_check import check_model_goal, dry_run, model_starts
 from lfd_ros.control.safety import SafetyFilter
 from lfd_ros.control.step import ControlSettings, ControlStep
 from lfd_ros.data import conversions as conv
 from lfd_ros.errors import LfdError
 from lfd_ros.models.base import MotionModel
 from lfd_ros.nodes.command_outputs import CommandOutputs
-from lfd_ros.nodes.generator_parameters import control_settings, safety_for
+from lfd_ros.nodes.generator_parameters import control_settings, safety_for, task_bounds
 from lfd_ros.nodes.state_input import Extractor, StateInput
 
 FloatArray = NDArray[np.float64]
@@ -98,7 +99,8 @@ def vet_model(model: MotionModel, state: StateInput | StateSnapshot, outputs: Co
     outputs.check(names)
     extract = state.extractor(names)
     safety = safety_for(values, names)
-    check_goal(model.goal, names, safety.lower, safety.upper, what="model goal")
+    check_model_goal(model, model.goal, safety.lower, safety.upper, *task_bounds(values),
+                     what="model goal")
     dry_run(model, model_starts(model, state.read(extract)), period)
     return extract, safety
 
@@ -132,14 +134,18 @@ def reconfigure(control: ControlStep, values: dict[str, Any], period: float) -> 
     control.configure(control_settings(values, period))
 
 
-def vet_goal(goal: Sequence[float], control: ControlStep) -> FloatArray:
-    """A goal override for the running model, as an array.
+def vet_goal(goal: Sequence[float], control: ControlStep, values: dict[str, Any],
+             what: str = "~/goal") -> FloatArray:
+    """A goal for the running model (``~/goal``, a goal point or pose), as an array: one
+    value per state dimension inside the workspace bounds, or — for a model with a task
+    space (JT-DS) — a tool point inside the ``task_workspace_*`` bounds and the arm's reach
+    (:func:`~lfd_ros.control.model_check.check_model_goal`).
 
     Raises
     ------
     ModelCheckError
-        One value per model dimension is missing, or the goal is outside the bounds.
+        A value is missing or not finite, or the goal is outside the bounds.
     """
-    names, safety = tuple(control.model.names_), control.safety
-    check_goal(goal, names, safety.lower, safety.upper, what="~/goal")
-    return np.asarray(goal, dtype=np.float64)
+    safety = control.safety
+    return check_model_goal(control.model, goal, safety.lower, safety.upper,
+                            *task_bounds(values), what=what)
