@@ -18,11 +18,12 @@ learner:
     phase_stop_gain: 100.0   # phase stopping gain α_e while the robot lags, 1/unit² (0 = off) [dmp, cartesian_dmp]
     n_components: 5          # Gaussians K [seds, gmr, jtds, assistance]; 0 = automatic for seds: BIC of the EM mixture; 0 = automatic for jtds: held-out reproduction, 3-fold over demonstrations
     objective: mse           # fit objective: mse | likelihood [seds]
-    robot: panda             # bundled robot (panda, iiwa14) or a URDF file [jtds]
+    robot: panda             # bundled robot (panda, iiwa14), a URDF file, or robot_description (the learner: the URDF on its robot_description_topic) [jtds]
     base_link: ""            # URDF link the chain starts at ("" = the bundled robot's base) [jtds]
     tip_link: ""             # URDF link whose point reaches the target ("" = the bundled robot's flange) [jtds]
     embedding: kpca          # joint-space embedding of the mixture: none | pca | kpca [jtds]
     embedding_variance: 0.95 # variance fraction the embedding keeps [jtds]
+    embedding_dimension: 0   # embedding coordinates kept (0 = as many as embedding_variance needs) [jtds]
     kernel_width: 0.0        # kernel PCA width, rad (0 = median distance) [jtds]
     synergy_epsilon: 0.001   # smallest eigenvalue of every synergy matrix (the stability certificate) [jtds]
     n_phase_nodes: 21        # phase nodes of the stiffness and damping [assistance]
@@ -30,5 +31,6 @@ learner:
     resample_hz: 100.0       # 0 = keep the recorded rate
     smooth_window_s: 0.1     # Savitzky-Golay window (0 = no smoothing)
     trim_threshold: 0.01     # trim still start/end below this speed (0 = keep)
+    robot_description_topic: /robot_description  # std_msgs/String URDF for robot: robot_description
     output_path: ""          # also write the model JSON here
     fit_on_start: true

@@ -25,6 +25,7 @@ from lfd_ros.errors import LfdError
 from lfd_ros.models import registry
 
 if TYPE_CHECKING:
+    from lfd_ros.evaluation.sweep import SweepSpec
     from lfd_ros.pipeline import FitConfig
 
 
@@ -241,6 +242,12 @@ def _command_evaluate(args: argparse.Namespace) -> int:
             raise ValueError(f"{flag}: applies to {others}, not {args.model} (use {spec.flag})")
     if args.init and not spec.init_choices:
         raise ValueError(f"--init: {args.model} has no initialisation to sweep")
+    variance_flag = "--by-variance" if args.by_variance else "--no-by-variance"
+    for flag, given in (("--embedding-dimension", args.embedding_dimension_range),
+                        (variance_flag, args.by_variance)):
+        if given is not None and not spec.grid_parameter:
+            others = ", ".join(m for m, s in sweep.SWEEPS.items() if s.grid_parameter)
+            raise ValueError(f"{flag}: applies to {others}, not {args.model}")
     low, high = sweep.parse_range(spec.flag, flags[spec.flag] or
                                   f"{spec.default_range[0]}:{spec.default_range[1]}",
                                   spec.bounds())
@@ -249,9 +256,10 @@ def _command_evaluate(args: argparse.Namespace) -> int:
     dtw_samples = sweep.parse_int("--dtw-samples", args.dtw_samples, minimum=2)
     radius = sweep.parse_int("--fast-dtw-radius", args.fast_dtw_radius, minimum=0)
     values = sweep.sweep_values(spec, low, high, points)
-    settings = sweep.settings(values, args.init or spec.inits)
     hyperparameters = {name: value for name, value in _hyperparameters(args).items()
-                       if name not in ("n_weights", "n_components")}
+                       if name not in ("n_weights", "n_components", "embedding_dimension")}
+    grid = _grid_values(spec, args, hyperparameters)
+    settings = sweep.settings(values, args.init or spec.inits, grid)
     config = _fit_config(args, model=args.model, hyperparameters=hyperparameters)
     config.validate()
     demos = read(config)
@@ -259,9 +267,17 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         model=args.model, settings=settings, hyperparameters=hyperparameters,
         random_state=config.random_state, dtw_samples=dtw_samples, fast_dtw_radius=radius,
         automatic=args.automatic)
+    swept = f"{spec.parameter} {values[0]}…{values[-1]}"
+    if grid:
+        swept += f" × {spec.grid_parameter} " + ", ".join(
+            str(g) if g else f"0 ({spec.grid_zero})" for g in grid)
+    if spec.test_fraction:
+        train, test = sweep.split_demonstrations(len(demos), spec.test_fraction)
+        swept += (f"; fitted on demonstrations {list(train)}, scored on {list(test)} "
+                  f"({round(100 * (1 - spec.test_fraction))}/"
+                  f"{round(100 * spec.test_fraction)})")
     print(f"lfd evaluate {args.model}: {len(settings)} settings × {len(demos)} "
-          f"demonstrations ({', '.join(demos.names)}), {spec.parameter} "
-          f"{values[0]}…{values[-1]}")
+          f"demonstrations ({', '.join(demos.names)}), {swept}")
     result = sweep.run_sweep(sweep_config, demos, jobs=jobs, progress=not args.quiet)
     output = Path(args.output or f"output/evaluate_{args.model}")
     written = list(result.write(output))
@@ -281,6 +297,35 @@ def _command_evaluate(args: argparse.Namespace) -> int:
         print(f"lfd: error: every setting failed; see {written[0]}", file=sys.stderr)
         return 1
     return 0
+
+
+def _grid_values(spec: SweepSpec, args: argparse.Namespace,
+                 hyperparameters: dict[str, object]) -> tuple[int, ...]:
+    """The values of a grid sweep's second hyperparameter (``--embedding-dimension``
+    LOW:HIGH, every integer, then 0 = by the variance fraction unless ``--no-by-variance``);
+    ``()`` for the other sweeps."""
+    from lfd_ros.evaluation import sweep
+
+    if not spec.grid_parameter:
+        return ()
+    given = args.embedding_dimension_range
+    zero = (0,) if spec.grid_zero and args.by_variance is not False else ()
+    resolved = registry.get(spec.model).resolve(hyperparameters)
+    if resolved.get("embedding") == "none":  # φ(q) = q: one dimension, every joint
+        if given is not None:
+            raise ValueError(f"{spec.grid_flag}: embedding none keeps every joint, so there "
+                             "is no dimension to sweep (use --embedding pca or kpca)")
+        return (0,)
+    default = f"{spec.grid_default_range[0]}:{spec.grid_default_range[1]}"
+    try:
+        low, high = sweep.parse_range(spec.grid_flag, given or default,
+                                      spec.bounds(spec.grid_parameter))
+    except ValueError as err:
+        if zero and given is not None and given.split(":")[0].strip() in ("0", "-0"):
+            raise ValueError(f"{err} (0, {spec.grid_zero}, is swept besides the range "
+                             "unless --no-by-variance)") from None
+        raise
+    return (*range(low, high + 1), *zero)
 
 
 def _command_demo(args: argparse.Namespace) -> int:
@@ -335,6 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
         "SEDS/GMR model: for each setting, fit on all demonstrations, reproduce from each "
         "demonstration's start, and record DTW distance, fit and rollout time (and, for "
         "dynamical systems, velocity RMSE, e-dot, swept error area, BIC, certificate). "
+        "JT-DS: K x the embedding dimension, fitted on 60% of the demonstrations and "
+        "scored on the other 40% (joint-velocity RMSE, DTW, task-space target error). "
         "Writes sweep.csv, sweep.json and PNG plots to --output. Exits 0 when at least one "
         "setting succeeded, 1 when all failed, 2 on bad input.")
     evaluate.add_argument("model", choices=tuple(_sweeps()),
@@ -349,7 +396,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="number of log-spaced RBF counts (duplicates removed) "
                        "(default: 25)")
     group.add_argument("--k", metavar="LOW:HIGH",
-                       help="seds, gmr: range of K, every integer (default: 1:12)")
+                       help="seds, gmr, jtds: range of K, every integer (default: 1:12; "
+                       "jtds 1:6)")
+    group.add_argument("--embedding-dimension", dest="embedding_dimension_range",
+                       metavar="LOW:HIGH",
+                       help="jtds: range of the embedding dimension (coordinates kept), every "
+                       "integer, swept with --k (default: 1:4)")
+    group.add_argument("--by-variance", dest="by_variance", default=None,
+                       action=argparse.BooleanOptionalAction,
+                       help="jtds: also sweep embedding_dimension=0, as many coordinates as "
+                       "--embedding-variance needs (default: yes)")
     group.add_argument("--init", nargs="+", choices=("kmeans", "dbscan"),
                        help="seds, gmr: EM initialisations (default: seds kmeans dbscan, "
                        "gmr kmeans)")
@@ -365,7 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "n_components=0) picks")
     group.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     group = evaluate.add_argument_group("other hyperparameters (fixed during the sweep)")
-    _add_hyperparameter_flags(group, exclude=("n_weights", "n_components"))
+    _add_hyperparameter_flags(group, exclude=("n_weights", "n_components",
+                                              "embedding_dimension"))
     evaluate.add_argument("-o", "--output", default="",
                           help="folder of the outputs (default: output/evaluate_<model>)")
     evaluate.set_defaults(run=_command_evaluate)

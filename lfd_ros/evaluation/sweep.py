@@ -7,7 +7,11 @@ One table, :data:`SWEEPS`, says what is swept per model type:
   ``round(geomspace(low, high, points))``, de-duplicated (Fig. 1–2 of the paper);
 * ``seds``: ``n_components`` K, every integer of ``low:high``, for each EM initialisation
   ``init`` ("kmeans", "dbscan") (Figs. 3–4);
-* ``gmr``: ``n_components`` K, every integer, ``init`` as for SEDS (default k-means only).
+* ``gmr``: ``n_components`` K, every integer, ``init`` as for SEDS (default k-means only);
+* ``jtds``: a grid, ``n_components`` K × ``embedding_dimension`` (every integer of each
+  range, plus 0: as many coordinates as the variance fraction needs), with the 60/40
+  protocol (:func:`split_demonstrations`): fitted on 60 % of the demonstrations, scored on
+  the other 40 % (JT-DS paper's model selection, Shavit et al. RA-L 2018).
 
 A *setting* is one value (and initialisation). For each setting the model is fitted once on
 all demonstrations (as ``lfd fit`` does), then reproduced open loop from each
@@ -22,6 +26,9 @@ column                     meaning (unit)
 model, bag, topic          model type, the demonstration's bag and topic
 demonstration              index of the demonstration (0-based)
 n_weights / n_components   the swept value (1)
+embedding_dimension        JT-DS: the grid's second value, coordinates the embedding keeps
+                           (0: as many as the variance fraction needs) (1)
+embedding_coordinates      JT-DS: the coordinates it kept (1)
 init                       EM initialisation (DS models; "" for DMPs)
 fit_time_s                 wall time of the fit on all demonstrations (s)
 rollout_time_s             wall time of this demonstration's reproduction (s)
@@ -43,9 +50,16 @@ swept_error_area           DS only: area between reproduction and demonstration 
 bic                        DS only: ``−2 log L + p ln N`` of the model's joint mixture of
                            ``[x − x*; ẋ]`` on all preprocessed samples (1)
 certificate_max_eigenvalue SEDS only: ``max_k λ_max(A_k + A_kᵀ)`` (1/s); ``certified`` < 0
-converged                  the fit's optimiser converged (DS models)
+velocity_rmse (JT-DS)      held-out demonstration: RMS of ‖q̇_model(q_t; x*) − q̇_t‖ (rad/s)
+target_error               JT-DS: ‖H(q_end) − x*‖ of the rollout, x* the test
+                           demonstration's end point (m)
+certificate_min_eigenvalue JT-DS: ``min_k λ_min(A_k)``; ``certified`` ≥ ε
+converged                  the fit's optimiser converged (DS models, JT-DS)
 error                      "" or why the setting (or this reproduction) failed
 ========================== ==================================================================
+
+JT-DS rows are the test demonstrations of :func:`split_demonstrations` only (the fit saw
+the train ones), with ``fit_time_s`` the fit on the train demonstrations.
 
 Thinning: every ``ceil(T / most)``-th sample and the last (as ``reproduction_error`` does),
 so the exact O(n m) DTW stays affordable for any rollout length. A setting whose fit raises
@@ -118,6 +132,21 @@ class SweepSpec:
         Initialisations the model accepts.
     dynamical_system : bool
         A velocity field ``ẋ = f(x)``: velocity RMSE, e-dot, swept area and BIC apply.
+    grid_parameter : str
+        Registry name of a second hyperparameter swept with :attr:`parameter` (every
+        combination; "" = none), every integer of its range.
+    grid_flag : str
+        Command-line flag of its range.
+    grid_default_range : (int, int)
+        Its range when the flag is not given.
+    grid_zero : str
+        What its value 0 means, swept besides the range ("" = 0 is not swept).
+    test_fraction : float
+        Fraction of the demonstrations held out for scoring (:func:`split_demonstrations`;
+        0: fit on all, score on all).
+    task_space : bool
+        The goal is a task-space point of a joint-space state (JT-DS): each rollout goes to
+        its test demonstration's end point; joint-velocity RMSE and target error apply.
     """
 
     model: str
@@ -128,10 +157,17 @@ class SweepSpec:
     inits: tuple[str, ...] = ()
     init_choices: tuple[str, ...] = ()
     dynamical_system: bool = False
+    grid_parameter: str = ""
+    grid_flag: str = ""
+    grid_default_range: tuple[int, int] = (1, 1)
+    grid_zero: str = ""
+    test_fraction: float = 0.0
+    task_space: bool = False
 
-    def bounds(self) -> tuple[int, int]:
-        """Smallest and largest value the registry allows for :attr:`parameter`."""
-        declared = registry.get(self.model).hyperparameter(self.parameter)
+    def bounds(self, parameter: str = "") -> tuple[int, int]:
+        """Smallest and largest value the registry allows for ``parameter`` (default
+        :attr:`parameter`; 0 is never in a range)."""
+        declared = registry.get(self.model).hyperparameter(parameter or self.parameter)
         low = 1 if declared.minimum is None else max(1, math.ceil(declared.minimum))
         high = sys.maxsize if declared.maximum is None else math.floor(declared.maximum)
         return low, high
@@ -143,10 +179,18 @@ class SweepSpec:
     def columns(self) -> tuple[str, ...]:
         """Columns of this model's rows, in order."""
         columns = ["model", "bag", "topic", "demonstration", self.parameter]
+        if self.grid_parameter:
+            columns.append(self.grid_parameter)
+        if self.model == "jtds":
+            columns.append("embedding_coordinates")
         if self.init_choices:
             columns.append("init")
         columns += ["fit_time_s", "rollout_time_s", "reached", "samples", "dtw",
                     "dtw_per_sample", "dtw_fast"]
+        if self.task_space:
+            columns += ["velocity_rmse", "target_error"]
+        if self.model == "jtds":
+            columns += ["certificate_min_eigenvalue", "certified", "converged"]
         if self.dynamical_system:
             columns += ["velocity_rmse", "edot", "swept_error_area", "bic"]
         if self.model == "seds":
@@ -167,6 +211,10 @@ SWEEPS: dict[str, SweepSpec] = {
                       init_choices=_INITS, dynamical_system=True),
     "gmr": SweepSpec("gmr", "n_components", "--k", "linear", (1, 12), inits=("kmeans",),
                      init_choices=_INITS, dynamical_system=True),
+    "jtds": SweepSpec("jtds", "n_components", "--k", "linear", (1, 6),
+                      grid_parameter="embedding_dimension", grid_flag="--embedding-dimension",
+                      grid_default_range=(1, 4), grid_zero="by the variance fraction",
+                      test_fraction=0.4, task_space=True),
 }
 
 
@@ -186,6 +234,8 @@ def units(spec_: SweepSpec, state_unit: str) -> dict[str, str]:
         "swept_error_area": f"{state_unit}²" if state_unit.isalpha() else f"({state_unit})²",
         "bic": "1",
         "certificate_max_eigenvalue": "1/s",
+        "embedding_dimension": "1", "embedding_coordinates": "1", "target_error": "m",
+        "certificate_min_eigenvalue": "rad²/(m²·s)",
     }
     return {c: table.get(c, "") for c in spec_.columns()}
 
@@ -199,6 +249,34 @@ def state_unit(demos: DemonstrationSet) -> str:
     if names <= {"x", "y", "z", "qx", "qy", "qz", "qw"}:
         return "m, 1"
     return "rad"
+
+
+# ------------------------------------------------------------------------ the 60/40 split
+
+def split_demonstrations(count: int, test_fraction: float = 0.4
+                         ) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Train and test demonstrations (0-based indices) of the held-out protocol.
+
+    ``n_test = round(test_fraction × count)`` (half up, at least 1, at most count − 1),
+    spread evenly over the recording order: test demonstration i (0 … n_test − 1) is
+    ``floor((i + ½) · count / n_test)``; the others train. Deterministic (no seed):
+    5 demonstrations give train (0, 2, 4), test (1, 3).
+
+    >>> split_demonstrations(5)
+    ((0, 2, 4), (1, 3))
+    """
+    if count < 2:
+        raise ValueError(f"the {round(100 * (1 - test_fraction))}/"
+                         f"{round(100 * test_fraction)} protocol needs at least 2 "
+                         f"demonstrations (one to train, one to test), got {count}")
+    n_test = min(count - 1, max(1, math.floor(test_fraction * count + 0.5)))
+    test = tuple(sorted({(2 * i + 1) * count // (2 * n_test) for i in range(n_test)}))
+    train = tuple(i for i in range(count) if i not in test)
+    return train, test
+
+
+def _subset(demos: DemonstrationSet, indices: Sequence[int]) -> DemonstrationSet:
+    return DemonstrationSet([demos[i] for i in indices])
 
 
 # ----------------------------------------------------------------------------- ranges
@@ -256,18 +334,25 @@ def sweep_values(spec_: SweepSpec, low: int, high: int, points: int) -> tuple[in
 
 @dataclass(frozen=True)
 class Setting:
-    """One point of a sweep: the swept value and the initialisation ("" = none)."""
+    """One point of a sweep: the swept value, the initialisation ("" = none) and the
+    value of the second swept hyperparameter of a grid (None = no grid)."""
 
     value: int
     init: str = ""
+    grid: int | None = None
 
-    def label(self, parameter: str) -> str:
-        """E.g. ``n_components=3 init=kmeans``."""
-        return f"{parameter}={self.value}" + (f" init={self.init}" if self.init else "")
+    def label(self, parameter: str, grid_parameter: str = "") -> str:
+        """E.g. ``n_components=3 init=kmeans`` or ``n_components=3 embedding_dimension=2``."""
+        grid = f" {grid_parameter}={self.grid}" if self.grid is not None else ""
+        return f"{parameter}={self.value}{grid}" + (f" init={self.init}" if self.init else "")
 
 
-def settings(values: Sequence[int], inits: Sequence[str] = ()) -> tuple[Setting, ...]:
-    """Every value for every initialisation (initialisation-major)."""
+def settings(values: Sequence[int], inits: Sequence[str] = (),
+             grid: Sequence[int] = ()) -> tuple[Setting, ...]:
+    """Every value for every initialisation (initialisation-major), or for every value of
+    the grid's second hyperparameter (grid-major)."""
+    if grid:
+        return tuple(Setting(int(v), "", int(g)) for g in grid for v in values)
     if not inits:
         return tuple(Setting(int(v)) for v in values)
     return tuple(Setting(int(v), init) for init in inits for v in values)
@@ -318,7 +403,10 @@ def fit_setting(
     Returns the model and its details: ``converged`` and, for SEDS, the certificate."""
     spec_ = spec(model)
     model_type = registry.get(model)
-    resolved = model_type.resolve({**hyperparameters, spec_.parameter: setting.value})
+    swept = {spec_.parameter: setting.value}
+    if setting.grid is not None:
+        swept[spec_.grid_parameter] = setting.grid
+    resolved = model_type.resolve({**hyperparameters, **swept})
     fitted = model_type.new_model(resolved, random_state)
     if setting.init:
         fitted.init = setting.init  # type: ignore[attr-defined]
@@ -333,6 +421,14 @@ def fit_setting(
     if certificate is not None:
         details["certificate_max_eigenvalue"] = float(np.max(certificate))
         details["certified"] = bool(np.max(certificate) < 0)
+    min_eigenvalue = getattr(fitted, "min_eigenvalue_", None)  # JT-DS: A_k ⪰ εI
+    if min_eigenvalue is not None:
+        details["certificate_min_eigenvalue"] = float(min_eigenvalue)
+        details["certified"] = bool(min_eigenvalue >= fitted.epsilon * (1 - 1e-9))  # type: ignore[attr-defined]
+        details["converged"] = bool(getattr(fitted, "solver_converged_", True))
+    embedding = getattr(fitted, "embedding_", None)
+    if embedding is not None:
+        details["embedding_coordinates"] = int(embedding.n_components_)
     return fitted, details
 
 
@@ -365,15 +461,14 @@ def score_demonstration(
     """Reproduce demonstration ``index`` from its start and score it (the metric columns
     of the module docstring); returns them and the reproduction, shape (T_r, D)."""
     demo = demos[index]
+    if spec(config.model).task_space:
+        return score_task_space(model, demo, index, config)
     started = time.perf_counter()
     _, path, done = reproduce(model, demo.start, demo.duration / (demo.n_samples - 1),
                               max_duration=3.0 * demo.duration)
     values: dict[str, Any] = {"rollout_time_s": time.perf_counter() - started,
                               "reached": bool(done), "samples": len(path)}
-    a, b = thin(path, config.dtw_samples), thin(demo.positions, config.dtw_samples)
-    values["dtw"] = metrics.dtw_distance(a, b)
-    values["dtw_per_sample"] = values["dtw"] / max(len(a), len(b))
-    values["dtw_fast"] = metrics.fastdtw_distance(a, b, radius=config.fast_dtw_radius)
+    values.update(_path_scores(path, demo.positions, config))
     if dynamical_system:
         from lfd_ros.models.dynamical_system import DynamicalSystemModel, demo_velocities
 
@@ -390,26 +485,80 @@ def score_demonstration(
     return values, path
 
 
+def _path_scores(path: FloatArray, demonstrated: FloatArray, config: SweepConfig
+                 ) -> dict[str, float]:
+    """``dtw``, ``dtw_per_sample`` and ``dtw_fast`` of a reproduction, both thinned."""
+    a, b = thin(path, config.dtw_samples), thin(demonstrated, config.dtw_samples)
+    dtw = metrics.dtw_distance(a, b)
+    return {"dtw": dtw, "dtw_per_sample": dtw / max(len(a), len(b)),
+            "dtw_fast": metrics.fastdtw_distance(a, b, radius=config.fast_dtw_radius)}
+
+
+def score_task_space(model: MotionModel, demo: Any, index: int, config: SweepConfig
+                     ) -> tuple[dict[str, Any], FloatArray]:
+    """Score a model whose goal is a task-space point (JT-DS) on a held-out
+    demonstration, in the model's joints: its target x* is the tool point at the
+    demonstration's last sample; the rollout from its start goes to x* (tick and length as
+    :func:`score_demonstration`) and is scored by DTW and by ``target_error``
+    ‖H(q_end) − x*‖ (m); ``velocity_rmse`` is the RMS of ‖q̇_model(q_t; x*) − q̇_t‖ over
+    its preprocessed samples, velocities by the package's velocity policy (rad/s)."""
+    from lfd_ros.data.model_inputs import model_inputs
+
+    task = model.task_space
+    assert task is not None
+    demo = demo.select(model.names_)
+    target = np.asarray(task.position(demo.positions[-1]), dtype=float)
+    started = time.perf_counter()
+    _, path, done = reproduce(model, demo.start, demo.duration / (demo.n_samples - 1),
+                              max_duration=3.0 * demo.duration, goal=target)
+    values: dict[str, Any] = {"rollout_time_s": time.perf_counter() - started,
+                              "reached": bool(done), "samples": len(path)}
+    values.update(_path_scores(path, demo.positions, config))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        inputs = model_inputs(demo, index=index, accelerations=False)
+    predicted = model.velocity(inputs.positions, target)  # type: ignore[attr-defined]
+    values["velocity_rmse"] = metrics.rmse(predicted, inputs.velocities)
+    values["target_error"] = float(np.linalg.norm(task.position(path[-1]) - target))
+    return values, path
+
+
+def _rows(config: SweepConfig, setting: Setting, demos: DemonstrationSet,
+          error: str = "") -> list[dict[str, Any]]:
+    """The empty rows of ``setting``: one per scored demonstration (all, or the test
+    ones of the held-out protocol), ``error`` set."""
+    spec_ = spec(config.model)
+    base: dict[str, Any] = dict.fromkeys(spec_.columns())
+    base.update(model=config.model, error=error)
+    base[spec_.parameter] = setting.value
+    if spec_.grid_parameter:
+        base[spec_.grid_parameter] = setting.grid
+    if "init" in base:
+        base["init"] = setting.init
+    scored = (split_demonstrations(len(demos), spec_.test_fraction)[1]
+              if spec_.test_fraction else range(len(demos)))
+    rows = []
+    for number in scored:
+        demo = demos[number]
+        row = dict(base)
+        row.update(bag=demo.source.path, topic=demo.source.topic, demonstration=number)
+        rows.append(row)
+    return rows
+
+
 def run_setting(index: int, config: SweepConfig, demos: DemonstrationSet) -> SettingResult:
     """Fit one setting and score every demonstration; never raises for a failing fit or
     reproduction (its rows carry the error)."""
     spec_ = spec(config.model)
     setting = config.settings[index]
-    columns = spec_.columns()
-    base: dict[str, Any] = dict.fromkeys(columns)
-    base.update(model=config.model, error="")
-    base[spec_.parameter] = setting.value
-    if "init" in base:
-        base["init"] = setting.init
-    rows = []
-    for number, demo in enumerate(demos):
-        row = dict(base)
-        row.update(bag=demo.source.path, topic=demo.source.topic, demonstration=number)
-        rows.append(row)
+    rows = _rows(config, setting, demos)
+    fitted_on = demos
+    if spec_.test_fraction:  # the held-out protocol: fit on the train demonstrations
+        fitted_on = _subset(demos, split_demonstrations(len(demos), spec_.test_fraction)[0])
     started = time.perf_counter()
     try:
-        model, details = fit_setting(config.model, config.hyperparameters, setting, demos,
-                                     config.random_state)
+        model, details = fit_setting(config.model, config.hyperparameters, setting,
+                                     fitted_on, config.random_state)
         fit_time = time.perf_counter() - started
         bic = _bic(model, demos) if spec_.dynamical_system else None
     except Exception as err:
@@ -417,7 +566,8 @@ def run_setting(index: int, config: SweepConfig, demos: DemonstrationSet) -> Set
             row["error"] = f"fit failed: {_error_text(err)}"
         return SettingResult(index, setting, rows)
     path0 = None
-    for number, row in enumerate(rows):
+    for position, row in enumerate(rows):
+        number = row["demonstration"]
         row.update(fit_time_s=fit_time, **{k: v for k, v in details.items() if k in row})
         if "bic" in row:
             row["bic"] = bic
@@ -428,7 +578,7 @@ def run_setting(index: int, config: SweepConfig, demos: DemonstrationSet) -> Set
             row["error"] = f"reproduction failed: {_error_text(err)}"
             continue
         row.update(values)
-        if number == 0:
+        if position == 0:
             path0 = thin(path, PLOT_SAMPLES)
     return SettingResult(index, setting, rows, path0)
 
@@ -452,11 +602,18 @@ def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, 
     try:
         hyperparameters = model_type.resolve({**config.hyperparameters,
                                               spec_.parameter: registry.AUTO})
+        if spec_.test_fraction:  # chosen from the train demonstrations only
+            demos = _subset(demos, split_demonstrations(len(demos), spec_.test_fraction)[0])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            _, details = model_type.fitter(model_type, hyperparameters, demos,
-                                           config.random_state)
+            model, details = model_type.fitter(model_type, hyperparameters, demos,
+                                               config.random_state)
         choice["value"] = int(details[f"{spec_.parameter}_selected"])
+        if spec_.grid_parameter:  # the grid's other hyperparameter stays at its default
+            choice[spec_.grid_parameter] = hyperparameters[spec_.grid_parameter]
+            embedding = getattr(model, "embedding_", None)
+            if embedding is not None:
+                choice["embedding_coordinates"] = int(embedding.n_components_)
     except Exception as err:
         choice["error"] = _error_text(err)
     return choice
@@ -561,6 +718,26 @@ class SweepResult:
                   if not row["error"] and row.get(column) is not None]
         return float(np.mean(values)) if values else math.nan
 
+    def best(self) -> dict[str, Any] | None:
+        """The setting of the lowest mean test joint-velocity RMSE (a held-out sweep's
+        choice; ties: the first), with its means; None for other sweeps or when none
+        succeeded."""
+        if not self.spec.test_fraction:
+            return None
+        scored = [(self.mean(r, "velocity_rmse"), r.index, r) for r in self.succeeded()]
+        scored = [s for s in scored if math.isfinite(s[0])]
+        if not scored:
+            return None
+        result = min(scored, key=lambda s: (s[0], s[1]))[2]
+        best: dict[str, Any] = {"criterion": "lowest mean velocity_rmse on the test "
+                                "demonstrations", self.spec.parameter: result.setting.value}
+        if self.spec.grid_parameter:
+            best[self.spec.grid_parameter] = result.setting.grid
+        for column in ("embedding_coordinates", "velocity_rmse", "dtw", "target_error"):
+            if column in self.spec.columns():
+                best[column] = self.mean(result, column)
+        return best
+
     def header(self) -> list[str]:
         """CSV header: column names with their unit in brackets, e.g. ``dtw [m]``."""
         unit_of = self.units
@@ -586,7 +763,29 @@ class SweepResult:
             "max_rss_mb": self.max_rss_mb,
             "columns": list(self.spec.columns()),
             "units": self.units,
+            **self._held_out_metadata(),
         }
+
+    def _held_out_metadata(self) -> dict[str, Any]:
+        """``grid`` (the values of the grid's second hyperparameter), ``split`` and
+        ``best`` of a grid or held-out sweep; nothing for the others."""
+        out: dict[str, Any] = {}
+        if self.spec.grid_parameter:
+            out["grid"] = {
+                self.spec.parameter: sorted({s.value for s in self.config.settings}),
+                self.spec.grid_parameter: list(dict.fromkeys(
+                    s.grid for s in self.config.settings)),
+                "zero": self.spec.grid_zero}
+        if self.spec.test_fraction:
+            train, test = split_demonstrations(len(self.demos), self.spec.test_fraction)
+            out["split"] = {
+                "rule": f"n_test = round({self.spec.test_fraction:g} × N), test i = "
+                        "floor((i + 1/2) N / n_test); the others train",
+                "train": list(train), "test": list(test)}
+            best = self.best()
+            out["best"] = None if best is None else {k: _json_value(v)
+                                                     for k, v in best.items()}
+        return out
 
     def write(self, output: Path) -> tuple[Path, Path]:
         """Write ``sweep.csv`` (a header with units, empty cells for missing values) and
@@ -607,6 +806,8 @@ class SweepResult:
     def summary_text(self) -> str:
         """One line per setting: mean DTW, mean per-sample DTW, fit and rollout time,
         failures; then the automatic choice."""
+        if self.spec.task_space:
+            return self._task_space_summary()
         unit = self.state_unit
         lines = [f"{'setting':<28} {'DTW [' + unit + ']':>12} {'DTW/sample':>11} "
                  f"{'fit [s]':>9} {'rollout [s]':>11} {'reached':>7}  error"]
@@ -627,6 +828,58 @@ class SweepResult:
         else:
             lines.append(f"automatic choice: none ({auto['error']})")
         return "\n".join(lines)
+
+
+    def _task_space_summary(self) -> str:
+        """:meth:`summary_text` of a held-out JT-DS sweep: the means over the test
+        demonstrations, the best setting and the automatic choice."""
+        spec_, unit = self.spec, self.state_unit
+        train, test = split_demonstrations(len(self.demos), spec_.test_fraction)
+        width = max(len(r.setting.label(spec_.parameter, spec_.grid_parameter))
+                    for r in self.results) + 2
+        lines = [f"train demonstrations {list(train)}, test {list(test)} (scores: means over "
+                 "the test demonstrations)",
+                 f"{'setting':<{width}} {'coords':>6} {'vel RMSE [' + unit + '/s]':>16} "
+                 f"{'DTW [' + unit + ']':>10} {'target [m]':>10} {'fit [s]':>8} "
+                 f"{'reached':>7}  error"]
+        for result in self.results:
+            errors = [row["error"] for row in result.rows if row["error"]]
+            ok = [row for row in result.rows if not row["error"]]
+            reached = f"{sum(bool(r['reached']) for r in ok)}/{len(result.rows)}"
+            label = result.setting.label(spec_.parameter, spec_.grid_parameter)
+            if result.setting.grid == 0:
+                label += "*"
+            lines.append(
+                f"{label:<{width}} {self.mean(result, 'embedding_coordinates'):>6.3g} "
+                f"{self.mean(result, 'velocity_rmse'):>16.4g} "
+                f"{self.mean(result, 'dtw'):>10.4g} {self.mean(result, 'target_error'):>10.3g} "
+                f"{self.mean(result, 'fit_time_s'):>8.3g} {reached:>7}  "
+                f"{errors[0] if errors else ''}")
+        if any(r.setting.grid == 0 for r in self.results):
+            lines.append(f"* {spec_.grid_parameter}=0: {spec_.grid_zero}")
+        best = self.best()
+        if best is not None:
+            lines.append(
+                f"best on the test demonstrations (lowest velocity RMSE): "
+                f"{spec_.parameter}={best[spec_.parameter]} {spec_.grid_parameter}="
+                f"{best[spec_.grid_parameter]} ({_coordinates(best['embedding_coordinates'])}"
+                f"): {best['velocity_rmse']:.4g} {unit}/s, DTW "
+                f"{best['dtw']:.4g} {unit}, target error {best['target_error']:.3g} m")
+        auto = self.automatic
+        if auto["value"] is not None:
+            coordinates = auto.get("embedding_coordinates")
+            grid = (f", {spec_.grid_parameter}={auto[spec_.grid_parameter]}"
+                    f"{f' ({_coordinates(coordinates)})' if coordinates else ''}"
+                    if spec_.grid_parameter in auto else "")
+            lines.append(f"automatic choice ({spec_.parameter} = 0, {auto['rule']}, on the "
+                         f"train demonstrations): {auto['value']}{grid}")
+        else:
+            lines.append(f"automatic choice: none ({auto['error']})")
+        return "\n".join(lines)
+
+
+def _coordinates(count: float) -> str:
+    return f"{count:.3g} coordinate" + ("" if count == 1 else "s")
 
 
 def _csv_cell(value: Any) -> str:
@@ -724,15 +977,5 @@ def _lost(index: int, config: SweepConfig, demos: DemonstrationSet, err: BaseExc
     if index == _AUTO:
         return {"parameter": spec(config.model).parameter, "value": None,
                 "rule": spec(config.model).automatic(), "error": reason}
-    spec_ = spec(config.model)
     setting = config.settings[index]
-    rows = []
-    for number, demo in enumerate(demos):
-        row: dict[str, Any] = dict.fromkeys(spec_.columns())
-        row.update(model=config.model, bag=demo.source.path, topic=demo.source.topic,
-                   demonstration=number, error=reason)
-        row[spec_.parameter] = setting.value
-        if "init" in row:
-            row["init"] = setting.init
-        rows.append(row)
-    return SettingResult(index, setting, rows)
+    return SettingResult(index, setting, _rows(config, setting, demos, reason))

@@ -8,6 +8,9 @@ reference paper's Figs. 1–4 (matplotlib with the Agg backend, imported when dr
 * DS models (:func:`plot_dtw_against_k`, Figs. 3–4): mean DTW distance (log) against K, one
   line per initialisation, the automatic choice marked; :func:`plot_vector_fields`: the
   learned fields at the best and the worst K (2-D states only).
+* Grid sweeps (JT-DS, :func:`plot_grid`): a heat map of the mean test joint-velocity RMSE
+  over K × the embedding dimension, and the velocity RMSE, DTW and target error against K,
+  one line per embedding dimension, the best setting and the automatic K marked.
 """
 
 from __future__ import annotations
@@ -42,13 +45,13 @@ def _bag_names(result: SweepResult) -> str:
     return ", ".join(sorted({Path(d.source.path).name for d in result.demos}))
 
 
-def _series(result: SweepResult, init: str, column: str) -> tuple[np.ndarray, np.ndarray,
-                                                                   np.ndarray, np.ndarray]:
+def _series(result: SweepResult, init: str, column: str, grid: int | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """x, mean, min and max of ``column`` over the demonstrations, for settings of
-    ``init`` that succeeded."""
+    ``init`` (and of the grid value ``grid``) that succeeded."""
     xs, means, lows, highs = [], [], [], []
     for item in result.results:
-        if item.setting.init != init:
+        if item.setting.init != init or item.setting.grid != grid:
             continue
         values = [row[column] for row in item.rows
                   if not row["error"] and row.get(column) is not None]
@@ -227,10 +230,96 @@ def plot_vector_fields(result: SweepResult, output: Path) -> list[Path]:
     return paths
 
 
+def _grid_label(result: SweepResult, grid: int) -> str:
+    """``d = 2`` or ``by variance (m = 4)`` for a value of the grid's second parameter."""
+    if grid:
+        return f"d = {grid}"
+    coordinates = sorted({row["embedding_coordinates"] for r in result.results
+                          if r.setting.grid == 0 for row in r.rows
+                          if row.get("embedding_coordinates") is not None})
+    shown = ", ".join(map(str, coordinates)) if coordinates else "?"
+    return f"d = 0: {result.spec.grid_zero} (m = {shown})"
+
+
+def plot_grid(result: SweepResult, path: Path) -> Path:
+    """A grid sweep (JT-DS): the mean test velocity RMSE over K × the embedding dimension
+    as a heat map, and velocity RMSE, DTW and target error against K, one line per
+    embedding dimension (band: min–max over the test demonstrations); the best setting
+    (lowest mean velocity RMSE) starred, the automatic K dotted."""
+    plt = _pyplot()
+    spec, unit = result.spec, result.state_unit
+    ks = sorted({r.setting.value for r in result.results})
+    grids = list(dict.fromkeys(r.setting.grid for r in result.results))
+    grids = sorted(g for g in grids if g) + [g for g in grids if g == 0]  # "by variance" last
+    figure, axes = plt.subplots(2, 2, figsize=(11.0, 8.4))
+    heat = np.full((len(grids), len(ks)), np.nan)
+    for item in result.succeeded():
+        heat[grids.index(item.setting.grid), ks.index(item.setting.value)] = result.mean(
+            item, "velocity_rmse")
+    ax = axes[0, 0]
+    image = ax.imshow(heat, origin="lower", aspect="auto", cmap="viridis_r")
+    figure.colorbar(image, ax=ax, label=f"mean test velocity RMSE [{unit}/s]")
+    for (row, column), value in np.ndenumerate(heat):
+        ax.text(column, row, "failed" if np.isnan(value) else f"{value:.3g}", ha="center",
+                va="center", fontsize=7, color="w" if np.isnan(value) else "k",
+                bbox={"facecolor": "white", "alpha": 0.6, "lw": 0, "pad": 1})
+    ax.set_xticks(range(len(ks)), [str(k) for k in ks])
+    ax.set_yticks(range(len(grids)), [str(g) if g else "var" for g in grids])
+    ax.set_xlabel(f"number of Gaussians K ({spec.parameter})")
+    ax.set_ylabel(f"embedding dimension d ({spec.grid_parameter})")
+    best = result.best()
+    if best is not None:
+        ax.plot(ks.index(best[spec.parameter]), grids.index(best[spec.grid_parameter]),
+                "*", color="tab:red", ms=16, mfc="none", mew=1.5)
+    panels = ((axes[0, 1], "velocity_rmse", f"test joint-velocity RMSE [{unit}/s]", False),
+              (axes[1, 0], "dtw", f"DTW of the rollout to the test demonstration [{unit}]",
+               True),
+              (axes[1, 1], "target_error", "task-space target error of the rollout [m]",
+               True))
+    colours = plt.cm.viridis(np.linspace(0.0, 0.85, max(1, len(grids))))
+    auto = result.automatic.get("value")
+    for ax, column, label, log in panels:
+        for colour, grid in zip(colours, grids, strict=True):
+            x, mean, low, high = _series(result, "", column, grid)
+            ax.plot(x, _positive(mean) if log else mean, "o-" if grid else "s--",
+                    color=colour, label=_grid_label(result, grid))
+            ax.fill_between(x, _positive(low) if log else low,
+                            _positive(high) if log else high, color=colour, alpha=0.1)
+        if best is not None:
+            ax.plot(best[spec.parameter], _positive(np.array(best[column])) if log
+                    else best[column], "*", color="tab:red", ms=14,
+                    label=f"best: K = {best[spec.parameter]}, d = "
+                    f"{best[spec.grid_parameter]}")
+        if auto is not None:
+            ax.axvline(auto, color="k", ls=":", lw=1.2,
+                       label=f"automatic K ({spec.parameter}=0): {auto}")
+        if log:
+            ax.set_yscale("log")
+        ax.set_xticks(ks)
+        ax.set_xlabel(f"number of Gaussians K ({spec.parameter})")
+        ax.set_ylabel(label)
+        ax.grid(True, which="both", alpha=0.3)
+    figure.legend(*axes[0, 1].get_legend_handles_labels(), loc="lower center", ncol=4,
+                  fontsize=8, frameon=False)
+    train, test = _split(result)
+    figure.suptitle(f"{spec.model}: K × embedding dimension ({_bag_names(result)}; fitted "
+                    f"on demonstrations {train}, scored on {test})", fontsize=10)
+    return _save(figure, path, bottom=0.07)
+
+
+def _split(result: SweepResult) -> tuple[list[int], list[int]]:
+    from lfd_ros.evaluation.sweep import split_demonstrations
+
+    train, test = split_demonstrations(len(result.demos), result.spec.test_fraction)
+    return list(train), list(test)
+
+
 def plot_sweep(result: SweepResult, output: Path) -> list[Path]:
     """Every figure of the sweep's model type into ``output``; returns their paths."""
     if not result.succeeded():
         return []
+    if result.spec.grid_parameter:
+        return [plot_grid(result, output / "grid.png")]
     if result.spec.dynamical_system:
         return [plot_dtw_against_k(result, output / "dtw_vs_k.png"),
                 *plot_vector_fields(result, output)]

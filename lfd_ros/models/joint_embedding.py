@@ -3,11 +3,13 @@
 paper's choice: postures that differ by a null-space motion are far apart in it).
 
 - ``pca``: :math:`\\varphi(q) = V^\\top (q - \\bar q)`, V the leading eigenvectors of the
-  sample covariance that keep ``variance`` of it (at least one).
+  sample covariance that keep ``variance`` of it (at least one), or exactly ``dimension``
+  of them when it is given.
 - ``kpca``: with the kernel :math:`k(a, b) = \\exp(-\\|a - b\\|^2 / (2\\sigma^2))` on
   M basis postures :math:`b_j` (the samples, thinned evenly to at most ``max_basis``),
   the centred Gram matrix :math:`\\tilde K = C K C`, :math:`C = I - \\mathbf{1}/M`, its
-  leading eigenpairs :math:`(\\lambda_l, \\alpha_l)` keeping ``variance`` of its trace, and
+  leading eigenpairs :math:`(\\lambda_l, \\alpha_l)` keeping ``variance`` of its trace (or
+  exactly ``dimension`` of them), and
   :math:`\\varphi_l(q) = \\alpha_l^\\top \\tilde k(q) / \\sqrt{\\lambda_l}` with
   :math:`\\tilde k(q)` the kernel row of q centred as the Gram matrix was
   (Schölkopf, Smola and Müller 1998). σ defaults to the median distance between basis
@@ -40,17 +42,36 @@ class JointEmbedding:
         Kernel width σ, rad (kpca; None: the median distance between basis postures).
     max_basis : int
         Most basis postures of the kernel PCA (its cost per evaluation is M kernel values).
+    dimension : int
+        Coordinates kept (pca, kpca); 0: as many as ``variance`` needs. :meth:`fit` refuses
+        more than the data have (pca: the joints; kpca: the non-zero eigenvalues).
     """
 
     def __init__(self, kind: Embedding = "kpca", variance: float = 0.95,
-                 width: float | None = None, max_basis: int = 300) -> None:
+                 width: float | None = None, max_basis: int = 300,
+                 dimension: int = 0) -> None:
         if kind not in EMBEDDINGS:
             raise ValueError(f"embedding {kind!r}: one of {', '.join(EMBEDDINGS)}")
         if not 0.0 < variance <= 1.0:
             raise ValueError(f"embedding variance must be in (0, 1], got {variance!r}")
         if width is not None and not (np.isfinite(width) and width > 0):
             raise ValueError(f"embedding width must be > 0 rad, got {width!r}")
+        if isinstance(dimension, bool) or not isinstance(dimension, (int, np.integer)) \
+                or dimension < 0:
+            raise ValueError(f"embedding dimension must be an integer >= 0 (0: by the "
+                             f"variance fraction), got {dimension!r}")
+        if kind == "none" and dimension:
+            raise ValueError(f"embedding dimension {dimension}: the 'none' embedding keeps "
+                             "every joint (a fixed dimension needs pca or kpca)")
         self.kind, self.variance, self.width, self.max_basis = kind, variance, width, max_basis
+        self.dimension = int(dimension)
+
+    def _fixed(self, available: int, what: str) -> int:
+        """``dimension`` when it is at most ``available``; ValueError otherwise."""
+        if self.dimension > available:
+            raise ValueError(f"embedding dimension {self.dimension}: the {self.kind} "
+                             f"embedding has only {available} coordinates ({what})")
+        return self.dimension
 
     @staticmethod
     def _kept(values: FloatArray, variance: float) -> int:
@@ -72,7 +93,8 @@ class JointEmbedding:
             self.mean_ = q.mean(axis=0)
             values, vectors = np.linalg.eigh(np.cov(q - self.mean_, rowvar=False))
             order = np.argsort(values)[::-1]
-            kept = self._kept(values[order], self.variance)
+            kept = (self._fixed(len(values), "the joints") if self.dimension
+                    else self._kept(values[order], self.variance))
             self.components_ = vectors[:, order[:kept]]
             self.n_components_ = kept
             return self
@@ -93,8 +115,12 @@ class JointEmbedding:
         values, vectors = np.linalg.eigh(centred)
         order = np.argsort(values)[::-1]
         values, vectors = values[order], vectors[:, order]
-        kept = self._kept(values, self.variance)
-        kept = max(1, min(kept, int(np.sum(values > 1e-10 * max(values[0], 1e-300)))))
+        nonzero = int(np.sum(values > 1e-10 * max(values[0], 1e-300)))
+        if self.dimension:
+            kept = self._fixed(nonzero, f"non-zero eigenvalues of the Gram matrix of "
+                               f"{len(basis)} postures")
+        else:
+            kept = max(1, min(self._kept(values, self.variance), nonzero))
         self.coefficients_ = vectors[:, :kept] / np.sqrt(values[:kept])
         self.n_components_ = kept
         return self
@@ -114,7 +140,7 @@ class JointEmbedding:
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": self.kind, "variance": self.variance,
                                "width": self.width, "max_basis": self.max_basis,
-                               "n_joints": self.n_joints_}
+                               "dimension": self.dimension, "n_joints": self.n_joints_}
         if self.kind == "pca":
             out |= {"mean": self.mean_.tolist(), "components": self.components_.tolist()}
         elif self.kind == "kpca":
@@ -127,7 +153,7 @@ class JointEmbedding:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> JointEmbedding:
         out = cls(data["kind"], float(data["variance"]), data.get("width"),
-                  int(data["max_basis"]))
+                  int(data["max_basis"]), int(data.get("dimension", 0)))  # 0: older files
         out.n_joints_ = int(data["n_joints"])
         if out.kind == "none":
             out.n_components_ = out.n_joints_

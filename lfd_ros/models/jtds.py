@@ -39,9 +39,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.model_inputs import model_inputs
 from lfd_ros.errors import MissingNameError
-from lfd_ros.kinematics.bundled import load_chain
+from lfd_ros.kinematics.bundled import is_urdf_text, load_chain
 from lfd_ros.kinematics.chain import FloatArray, SerialChain
-from lfd_ros.models.base import MotionModel, MotionRunner, StepResult
+from lfd_ros.models.base import MotionModel, MotionRunner, StepResult, TaskSpace
 from lfd_ros.models.gmm import GaussianMixture
 from lfd_ros.models.gmr import check_mixture
 from lfd_ros.models.inputs import as_demonstration_set, check_positive, model_array
@@ -78,6 +78,8 @@ class JTDS(MotionModel):
         φ (kernel PCA with an RBF kernel is the paper's choice).
     variance : float
         Fraction of the variance the embedding keeps, in (0, 1].
+    embedding_dimension : int
+        Coordinates the embedding keeps (pca, kpca); 0: as many as ``variance`` needs.
     kernel_width : float
         RBF width σ of ``kpca``, rad (0: the median distance between postures).
     epsilon : float
@@ -118,11 +120,12 @@ class JTDS(MotionModel):
                  tip_link: str = "", embedding: Embedding = "kpca", variance: float = 0.95,
                  kernel_width: float = 0.0, epsilon: float = 1e-3, rate_hz: float = 25.0,
                  max_components: int = 6, tolerance: float = 0.005,
-                 random_state: int | None = 0) -> None:
+                 random_state: int | None = 0, embedding_dimension: int = 0) -> None:
         self.n_components = n_components
         self.robot, self.base_link, self.tip_link = robot, base_link, tip_link
         self.embedding = embedding
         self.variance = variance
+        self.embedding_dimension = embedding_dimension
         self.kernel_width = kernel_width
         self.epsilon = epsilon
         self.rate_hz = rate_hz
@@ -142,7 +145,25 @@ class JTDS(MotionModel):
         if not (isinstance(self.kernel_width, (int, float)) and self.kernel_width >= 0):
             raise ValueError(f"kernel_width must be >= 0 rad (0: the median distance), got "
                              f"{self.kernel_width!r}")
-        JointEmbedding(self.embedding, self.variance, self._width())  # checks them
+        dimension = self.embedding_dimension
+        if isinstance(dimension, bool) or not isinstance(dimension, int) or dimension < 0:
+            raise ValueError(f"embedding_dimension must be an integer >= 0 (0: by the "
+                             f"variance fraction), got {dimension!r}")
+        if dimension and self.embedding == "none":
+            raise ValueError(f"embedding_dimension {dimension}: embedding 'none' keeps every "
+                             "joint; a fixed dimension needs embedding pca or kpca")
+        self._joint_embedding()  # checks the rest
+
+    def _joint_embedding(self) -> JointEmbedding:
+        return JointEmbedding(self.embedding, self.variance, self._width(),
+                              dimension=self.embedding_dimension)
+
+    @property
+    def robot_label(self) -> str:
+        """``robot`` as a model file and a summary name it: a URDF document given as the
+        robot (a robot stack's ``/robot_description``) is ``robot_description`` — the
+        chain itself is in the file."""
+        return "robot_description" if is_urdf_text(self.robot) else self.robot
 
     def _width(self) -> float | None:
         return float(self.kernel_width) or None
@@ -183,7 +204,7 @@ class JTDS(MotionModel):
             velocities.append(inputs.velocities[keep])
             targets.append(target)
         q, qd, u = (np.concatenate(v) for v in (positions, velocities, directions))
-        embedding = JointEmbedding(self.embedding, self.variance, self._width()).fit(q)
+        embedding = self._joint_embedding().fit(q)
         z = embedding.transform(q)
         owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(positions)])
         self.cv_scores_ = {} if self.n_components else self._held_out_scores(z, u, qd, owner)
@@ -240,6 +261,12 @@ class JTDS(MotionModel):
         return self.target_.copy()
 
     @property
+    def task_space(self) -> TaskSpace:
+        """The goal is the tool point (x, y, z) in the chain's base frame, m."""
+        chain = self.chain_
+        return TaskSpace(TASK_NAMES, chain.base_link, chain.position, chain.reach)
+
+    @property
     def n_components_(self) -> int:
         return self.mixture_.n_components_
 
@@ -279,10 +306,11 @@ class JTDS(MotionModel):
 
     def to_dict(self) -> dict[str, Any]:
         return {"type": "jtds", "version": VERSION, "names": list(self.names_),
-                "n_components": self.n_components, "robot": self.robot,
+                "n_components": self.n_components, "robot": self.robot_label,
                 "base_link": self.chain_.base_link, "tip_link": self.chain_.tip_link,
                 "embedding": self.embedding,
-                "variance": self.variance, "kernel_width": self.kernel_width,
+                "variance": self.variance, "embedding_dimension": self.embedding_dimension,
+                "kernel_width": self.kernel_width,
                 "epsilon": self.epsilon, "rate_hz": self.rate_hz,
                 "max_components": self.max_components, "tolerance": self.tolerance,
                 "random_state": self.random_state, "chain": self.chain_.to_dict(),
@@ -304,6 +332,7 @@ class JTDS(MotionModel):
                     base_link=str(data.get("base_link", "")),
                     tip_link=str(data.get("tip_link", "")), embedding=str(data["embedding"]),
                     variance=float(data["variance"]),
+                    embedding_dimension=int(data.get("embedding_dimension", 0)),  # 0: older
                     kernel_width=float(data["kernel_width"]),
                     epsilon=float(data["epsilon"]), rate_hz=float(data["rate_hz"]),
                     max_components=int(data["max_components"]),
@@ -374,6 +403,11 @@ class JTDSRunner(MotionRunner):
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
             raise ValueError(f"a JT-DS goal is a finite task-space point (x, y, z), got "
                              f"shape {goal.shape}")
+        chain = self.model.chain_
+        if np.linalg.norm(goal) > chain.reach:
+            raise ValueError(f"goal {np.round(goal, 4).tolist()} is {np.linalg.norm(goal):.3f} "
+                             f"m from {chain.base_link}, beyond the arm's reach "
+                             f"({chain.reach:.3f} m)")
         self._target = goal.copy()
 
     @property

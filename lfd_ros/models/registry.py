@@ -629,7 +629,7 @@ def _fit_jtds(
     model = model_type.new_model(hyperparameters, random_state)
     model.fit(demonstrations)  # type: ignore[attr-defined]
     details: dict[str, Any] = {
-        "robot": f"{model.robot} ({model.chain_.base_link} → {model.chain_.tip_link})",  # type: ignore[attr-defined]
+        "robot": f"{model.robot_label} ({model.chain_.base_link} → {model.chain_.tip_link})",  # type: ignore[attr-defined]
         "certified": bool(model.min_eigenvalue_ >= model.epsilon * (1 - 1e-9)),  # type: ignore[attr-defined]
         "certificate_min_eigenvalue": float(model.min_eigenvalue_),  # type: ignore[attr-defined]
         "training_velocity_rmse": round(float(model.training_rmse_), 6),  # type: ignore[attr-defined]
@@ -690,7 +690,9 @@ register(ModelType(
     hyperparameters=(
         dataclasses.replace(_GAUSSIANS, automatic="held-out reproduction, 3-fold over "
                             "demonstrations"),
-        Hyperparameter("robot", "bundled robot (panda, iiwa14) or a URDF file"),
+        Hyperparameter("robot", "bundled robot (panda, iiwa14), a URDF file, or "
+                       "robot_description (the learner: the URDF on its "
+                       "robot_description_topic)"),
         Hyperparameter("base_link", "URDF link the chain starts at (\"\" = the bundled "
                        "robot's base)"),
         Hyperparameter("tip_link", "URDF link whose point reaches the target (\"\" = the "
@@ -698,6 +700,8 @@ register(ModelType(
         Hyperparameter("embedding", "joint-space embedding of the mixture"),
         Hyperparameter("embedding_variance", "variance fraction the embedding keeps",
                        argument="variance", minimum=1e-6, maximum=1.0),
+        Hyperparameter("embedding_dimension", "embedding coordinates kept (0 = as many as "
+                       "embedding_variance needs)", minimum=0, maximum=300),
         Hyperparameter("kernel_width", "kernel PCA width, rad (0 = median distance)",
                        minimum=0.0, maximum=1e6),
         Hyperparameter("synergy_epsilon", "smallest eigenvalue of every synergy matrix "
