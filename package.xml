@@ -26,6 +26,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
+  <!-- JT-DS's synergy fit (lfd_ros.models.synergy_fit): pip install clarabel -->
+  <exec_depend>python3-clarabel</exec_depend>
   <!-- figures of lfd demo (lfd_ros.plotting) -->
   <exec_depend>python3-matplotlib</exec_depend>
 

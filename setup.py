@@ -39,6 +39,7 @@ setup(
         "scipy>=1.10",
         "rosbags>=0.11,<0.12",
         "matplotlib>=3.7",  # lfd demo's figure (lfd_ros.evaluation.plotting)
+        "clarabel>=0.9,<0.12",  # JT-DS's synergy fit (lfd_ros.models.synergy_fit)
     ],
     extras_require={
         # Only for a plain venv: under a sourced ROS Jazzy these come from the distribution.

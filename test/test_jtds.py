@@ -172,7 +172,7 @@ def test_the_synergy_fit_is_the_least_squares_solution_when_that_is_feasible() -
 
 def test_the_constrained_synergy_fit_is_optimal_on_the_cone() -> None:
     theta, u, velocity, _ = random_problem(1, -0.6)  # the truth is indefinite
-    fit = fit_synergies(theta, u, velocity, 1e-3, tol=1e-10, max_iter=20_000)
+    fit = fit_synergies(theta, u, velocity, 1e-3)
     assert np.linalg.eigvalsh(fit.matrices).min() >= 1e-3 - 1e-12
     # Optimality: a projected gradient step from the solution goes nowhere, and no
     # feasible point nearby (random feasible perturbations) has a lower objective.
@@ -185,6 +185,40 @@ def test_the_constrained_synergy_fit_is_optimal_on_the_cone() -> None:
     for _ in range(50):
         other = project_psd(fit.matrices + 1e-3 * rng.normal(size=fit.matrices.shape), 1e-3)
         assert objective(other) >= fit.objective - 1e-12
+
+
+def test_the_synergy_fit_of_the_arm_bag_meets_the_optimality_conditions(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The program JT-DS solves on the bundled arm bag, badly conditioned (u = −Jᵀ(H − x*)
+    shrinks to 0 at the target; a first-order method stalled 1.3 % above the optimum on
+    it): the solution satisfies the KKT conditions of min f(A) s.t. A_k ⪰ εI — the
+    gradient G_k is positive semidefinite (the multiplier) and complementary to
+    A_k − εI —, which no other feasible point can beat."""
+    import lfd_ros.models.jtds as jtds_module
+    from lfd_ros.pipeline import FitConfig, fit
+
+    problems = []
+
+    def recorded(*args: object, **kwargs: object) -> object:
+        problems.append(args[:4])
+        return fit_synergies(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(jtds_module, "fit_synergies", recorded)
+    fit(FitConfig(bags=("bags/arm_7dof",), joints=PANDA.names, model="jtds", n_components=3))
+    theta, u, velocity, epsilon = problems[-1]
+    solved = fit_synergies(theta, u, velocity, epsilon)
+    assert solved.converged
+    # the ridge keeps the synergies of unexcited directions bounded (26 000 without it)
+    assert np.linalg.eigvalsh(solved.matrices).max() < 1e3
+    matrices, n, d = solved.matrices, len(u), u.shape[1]
+    assert np.linalg.eigvalsh(matrices).min() >= epsilon * (1 - 1e-9)
+    residual = velocity - np.einsum("nk,kab,nb->na", theta, matrices, u)
+    gradient = -2.0 * np.einsum("nk,na,nb->kab", theta, residual, u) / n
+    gradient = 0.5 * (gradient + gradient.swapaxes(1, 2)) + 2.0 * solved.ridge * matrices
+    scale = float(np.linalg.norm(2.0 * np.einsum("nk,na,nb->kab", theta, velocity, u) / n))
+    assert np.linalg.eigvalsh(gradient).min() >= -1e-6 * scale  # dual feasible
+    slack = matrices - epsilon * np.eye(d)
+    assert abs(float(np.sum(gradient * slack))) <= 1e-6 * scale * float(np.linalg.norm(slack))
 
 
 @pytest.mark.parametrize("kind", ["none", "pca", "kpca"])

@@ -56,9 +56,9 @@ __all__ = ["JTDS", "TASK_NAMES", "JTDSRunner"]
 #: The names of a JT-DS target's coordinates (the base frame of the chain), m.
 TASK_NAMES: tuple[str, str, str] = ("x", "y", "z")
 VERSION = 1
-#: Solver iterations of each held-out fit of the choice of K (its scores need not be
-#: exact: the final fit runs to convergence).
-CV_ITERATIONS = 500
+#: Duality-gap tolerance of each held-out fit of the choice of K (its scores need not be
+#: exact: the final fit is solved to the default tolerance).
+CV_TOLERANCE = 1e-7
 
 
 class JTDS(MotionModel):
@@ -245,7 +245,7 @@ class JTDS(MotionModel):
                     continue
                 gmm = self._mixture(z[train], k)
                 fit = fit_synergies(gmm.predict_proba(z[train]), u[train], qd[train],
-                                    self.epsilon, max_iter=CV_ITERATIONS)
+                                    self.epsilon, tol=CV_TOLERANCE)
                 predicted = np.einsum("nk,kab,nb->na", gmm.predict_proba(z[test]),
                                       fit.matrices, u[test])
                 errors.append(float(np.mean((predicted - qd[test]) ** 2)))

@@ -9,25 +9,41 @@ matrices (Shavit et al., RA-L 2018, the convex problem of its learning step):
 
 with :math:`\\theta_{k,i}` the mixture's posteriors and :math:`u_i = -J(q_i)^\\top
 (H(q_i) - x^*)` the transposed-Jacobian direction. The objective is a convex quadratic of
-the :math:`A_k` and the constraint set is convex, so accelerated projected gradient
-(FISTA, Beck and Teboulle 2009, with the adaptive restart of O'Donoghue and Candès 2015)
-converges to the global minimum: a gradient step on all
-:math:`A_k` at once, then the projection onto :math:`\\{A \\succeq \\varepsilon I\\}`
-(eigenvalues clipped at ε, symmetric part kept), with the step 1/L from the objective's
-Lipschitz constant L (its largest curvature, by power iteration). Stops when the gradient
-mapping has fallen to ``tol`` of the gradient at zero. Units: :math:`\\dot q` rad/s, ``u`` of
-whatever the Jacobian and the error make (m²/rad for a position Jacobian in m/rad), A in
-(rad/s)/u.
+the :math:`A_k` and the constraint set a product of PSD cones: a conic quadratic program,
+solved by an interior-point method (Clarabel, through its own API: no modelling layer).
+The data are reduced once to sufficient statistics (:class:`_Quadratic`), so the program
+has K d(d+1)/2 variables whatever N: each A_k by its upper triangle, column by column,
+the off-diagonal entries scaled by √2 (the PSD-triangle cone's convention, which keeps
+inner products), and the constraint ``svec(A_k) − ε svec(I)`` in that cone.
+
+**Ridge.** The program alone is ill-posed: directions of the A_k that no u_i excites (the
+Hessian on the bundled arm bag has 3 zero eigenvalues and others down to 2e-11) leave the
+objective flat, and its exact minimiser there has synergy eigenvalues of 26 000 — a
+controller that answers a small error in an unexcited direction with a huge velocity. A
+Tikhonov term :math:`\\rho \\sum_k \\|A_k\\|_F^2`, with ρ = ``ridge`` times the Hessian's
+mean eigenvalue, makes the minimiser unique and its condition bounded: ``ridge = 1e-6``
+(the default) costs 0.6 % of training objective there and brings the largest eigenvalue
+to 270. The reported objective is the least-squares one, without the ridge.
+
+Why not a first-order method of our own: the problem is badly conditioned — near the
+target u shrinks with the task error, and the Hessian's eigenvalues on the bundled arm bag
+span 2e-11 … 3e-2 —, so accelerated projected gradient (FISTA with restarts) was 1.3 %
+above the optimum after 5000 iterations and still 0.1 % after 56 000 (4.6 s), and ADMM
+with an exact Hessian solve 0.08 % after 5000; Clarabel reaches a lower objective than
+either in 20–50 ms (docs/jtds.md). Units: :math:`\\dot q` rad/s, ``u`` of whatever the
+Jacobian and the error make (m²/rad for a position Jacobian in m/rad), A in (rad/s)/u.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
+import clarabel
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
-__all__ = ["SynergyFit", "fit_synergies", "project_psd"]
+__all__ = ["SynergyFit", "fit_synergies", "project_psd", "triangle_basis"]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,6 +55,7 @@ class SynergyFit(NamedTuple):
     objective: float  # the mean squared residual at the solution, (rad/s)²
     n_iter: int
     converged: bool
+    ridge: float  # ρ of the Tikhonov term the solution minimised with, absolute
 
 
 def project_psd(matrices: FloatArray, epsilon: float) -> FloatArray:
@@ -82,35 +99,38 @@ class _Quadratic:
         outer = 2.0 * (self.curvature(matrices) - self.first)
         return 0.5 * (outer + outer.swapaxes(-1, -2))
 
-    def unconstrained(self) -> FloatArray:
-        """The minimum-norm minimiser without the cone constraint (the normal equations
-        Σ_l A_l M_lk = C_k by least squares; the A_k symmetrised): (K, d, d)."""
+    def program(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The objective in the stacked triangle coordinates x (K m,), m = d(d+1)/2:
+        ``f = constant + ½ xᵀ P x + qᵀ x``; returns P (K m, K m), q (K m,) and the basis
+        Q (d², m) with vec(A) = Q svec(A) (:func:`triangle_basis`)."""
         k, d = self.first.shape[:2]
         blocks = self._columns.reshape(k, k, d, d)  # [k, l, e, b] = M_lk[e, b]
-        # L[(k, a, b), (l, c, e)] = δ_ac M_lk[e, b]
+        # vec(Σ_l A_l M_lk) = operator vec(A): operator[(k, a, b), (l, c, e)] = δ_ac M_lk[e, b]
         operator = np.einsum("ac,kleb->kablce", np.eye(d), blocks).reshape(k * d * d, -1)
-        solution, *_ = np.linalg.lstsq(operator, self.first.reshape(-1), rcond=1e-12)
-        matrices = solution.reshape(k, d, d)
-        return 0.5 * (matrices + matrices.swapaxes(-1, -2))
+        basis = triangle_basis(d)
+        stacked = np.kron(np.eye(k), basis)
+        hessian = stacked.T @ (operator + operator.T) @ stacked
+        linear = -2.0 * stacked.T @ self.first.reshape(-1)
+        return 0.5 * (hessian + hessian.T), linear, basis
 
-    def lipschitz(self, iterations: int = 100) -> float:
-        """Largest eigenvalue of the Hessian A ↦ 2 sym(Σ_l A_l M_lk), by power iteration."""
-        k, d = self.first.shape[:2]
-        direction = np.broadcast_to(np.eye(d), (k, d, d)).copy()
-        value = 0.0
-        for _ in range(iterations):
-            image = self.curvature(direction)
-            image = image + image.swapaxes(-1, -2)
-            norm = float(np.linalg.norm(image))
-            if norm == 0.0:
-                return 1.0
-            value, direction = norm / float(np.linalg.norm(direction)), image / norm
-        return value * 1.05  # a margin for the power iteration's under-estimate
+
+def triangle_basis(d: int) -> FloatArray:
+    """Q (d², d(d+1)/2) with vec(A) = Q svec(A) for a symmetric A (d, d): svec lists the
+    upper triangle column by column, (0,0), (0,1), (1,1), (0,2) …, the off-diagonal
+    entries times √2 (so ⟨A, B⟩ = svec(A)·svec(B); Clarabel's PSD-triangle order)."""
+    pairs = [(i, j) for j in range(d) for i in range(j + 1)]
+    basis = np.zeros((d * d, len(pairs)))
+    for column, (i, j) in enumerate(pairs):
+        if i == j:
+            basis[i * d + i, column] = 1.0
+        else:
+            basis[i * d + j, column] = basis[j * d + i, column] = 1.0 / np.sqrt(2.0)
+    return basis
 
 
 def fit_synergies(theta: FloatArray, u: FloatArray, velocity: FloatArray, epsilon: float,
-                  tol: float = 1e-6, max_iter: int = 5000,
-                  start: FloatArray | None = None) -> SynergyFit:
+                  tol: float = 1e-10, max_iter: int = 200, ridge: float = 1e-6
+                  ) -> SynergyFit:
     """Solve the problem of the module docstring.
 
     Parameters
@@ -124,38 +144,42 @@ def fit_synergies(theta: FloatArray, u: FloatArray, velocity: FloatArray, epsilo
     epsilon : float
         Smallest eigenvalue allowed (> 0: every A_k positive definite).
     tol, max_iter : float, int
-        Stop when the gradient mapping ``(Y − P(Y − ∇f(Y)/L)) L`` has fallen to ``tol``
-        times the size of the gradient at A = 0, or after ``max_iter`` iterations.
-    start : ndarray, shape (K, d, d), optional
-        Initial matrices (default: the minimum-norm unconstrained least squares, projected
-        onto the cone).
+        The interior-point method's duality-gap tolerance (absolute and relative) and
+        its iteration limit.
+    ridge : float
+        The Tikhonov weight relative to the Hessian's mean eigenvalue (module docstring;
+        0: none).
 
     Returns
     -------
     SynergyFit
+        ``converged``: the solver reported the program solved (to its tolerances, or
+        almost). The matrices are the solver's, symmetric, their eigenvalues lifted to
+        ``epsilon`` where the solver's tolerance left one a hair below it (the
+        certificate holds exactly).
     """
     problem = _Quadratic(theta, u, velocity)
-    if start is None:  # the unconstrained optimum, projected: often all but the answer
-        start = problem.unconstrained()
-    step = 1.0 / problem.lipschitz()
-    scale = max(step * float(np.linalg.norm(problem.gradient(np.zeros_like(start)))), 1e-300)
-    current = project_psd(start, epsilon)
-    momentum, t = current.copy(), 1.0
-    converged = False
-    n_iter = 0
-    while n_iter < max_iter:
-        n_iter += 1
-        following = project_psd(momentum - step * problem.gradient(momentum), epsilon)
-        # The gradient mapping's size, relative to the gradient's at A = 0: zero exactly
-        # at the optimum, and small along directions the data leave undetermined (where
-        # the iterates would otherwise creep on long after the fit has settled).
-        mapping = float(np.linalg.norm(momentum - following))
-        if np.sum((momentum - following) * (following - current)) > 0.0:
-            t = 1.0  # the momentum points uphill: restart it (O'Donoghue and Candès 2015)
-        t_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
-        momentum = following + ((t - 1.0) / t_next) * (following - current)
-        current, t = following, t_next
-        if mapping <= tol * scale:
-            converged = True
-            break
-    return SynergyFit(current, max(problem.value(current), 0.0), n_iter, converged)
+    k, d = problem.first.shape[:2]
+    hessian, linear, basis = problem.program()
+    m = basis.shape[1]
+    rho = float(ridge) * float(np.trace(hessian)) / len(hessian)
+    hessian = hessian + 2.0 * rho * np.eye(len(hessian))
+    identity = np.array([1.0 if i == j else 0.0 for j in range(d) for i in range(j + 1)])
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.max_iter = int(max_iter)
+    settings.tol_gap_abs = settings.tol_gap_rel = float(tol)
+    # svec(A_k) − ε svec(I) ∈ PSD-triangle cone: in Clarabel's form b − G x ∈ cone.
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.triu(hessian)), linear, sparse.csc_matrix(-np.eye(k * m)),
+        np.tile(-epsilon * identity, k), [clarabel.PSDTriangleConeT(d)] * k, settings)
+    solution = solver.solve()
+    status = str(solution.status)
+    matrices = (np.kron(np.eye(k), basis) @ np.asarray(solution.x)).reshape(k, d, d)
+    if not np.isfinite(matrices).all():
+        raise ValueError(f"the synergy fit failed ({status}): the data are degenerate")
+    if np.linalg.eigvalsh(matrices).min() < epsilon:
+        matrices = project_psd(matrices, epsilon)
+    converged = status in ("Solved", "AlmostSolved")
+    return SynergyFit(matrices, max(problem.value(matrices), 0.0), int(solution.iterations),
+                      converged, rho)
