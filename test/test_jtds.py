@@ -93,6 +93,23 @@ def test_a_run_reaches_a_target_no_demonstration_ended_at(model: JTDS) -> None:
     assert np.all(np.isfinite(q))
 
 
+def test_a_runners_one_state_path_equals_the_models_batch_path(model: JTDS) -> None:
+    """The runner's tick path (one posture: inverted mixture factors, the chain's and the
+    embedding's one-configuration code) gives the batch path's velocities, and its done
+    flag is the task-space tolerance."""
+    rng = np.random.default_rng(4)
+    postures = READY + rng.normal(0.0, 0.4, size=(20, 7))
+    runner = model.runner()
+    batch = model.velocity(postures)
+    for q, expected in zip(postures, batch, strict=True):
+        np.testing.assert_allclose(runner.velocity_at(q), expected, rtol=1e-9, atol=1e-12)
+        result = runner.step(q, 0.01)
+        np.testing.assert_allclose(result.velocity, expected, rtol=1e-9, atol=1e-12)
+        assert result.done == (runner.distance(q) <= model.tolerance)
+    np.testing.assert_allclose(model.embedding_.transform(postures[3]),
+                               model.embedding_.transform(postures)[3], atol=1e-12)
+
+
 def test_a_model_round_trips_through_json_and_a_broken_certificate_is_refused(
         model: JTDS) -> None:
     data = json.loads(json.dumps(model.to_dict()))

@@ -30,8 +30,6 @@ from lfd_ros.errors import RobotDescriptionError
 __all__ = ["JointKind", "SerialChain", "rotation_about"]
 
 FloatArray = NDArray[np.float64]
-_EYE3 = np.eye(3)
-_EYE3.setflags(write=False)
 
 
 class JointKind(str, Enum):
@@ -88,8 +86,13 @@ class SerialChain:
     _revolute: NDArray[np.bool_] = field(init=False, repr=False, compare=False)
     _skew: FloatArray = field(init=False, repr=False, compare=False)
     _skew_squared: FloatArray = field(init=False, repr=False, compare=False)
-    _single: tuple[tuple[FloatArray, ...], ...] = field(init=False, repr=False, compare=False)
-    _tip_shift: FloatArray = field(init=False, repr=False, compare=False)
+    _turns: FloatArray = field(init=False, repr=False, compare=False)
+    _turn_skew: FloatArray = field(init=False, repr=False, compare=False)
+    _turn_skew_squared: FloatArray = field(init=False, repr=False, compare=False)
+    _shift_axis: FloatArray = field(init=False, repr=False, compare=False)
+    _shift_axis_list: list[Any] = field(init=False, repr=False, compare=False)
+    _revolute_list: list[bool] = field(init=False, repr=False, compare=False)
+    _tip_shift_list: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -148,14 +151,25 @@ class SerialChain:
                             ("_skew_squared", skew @ skew)):
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        # Per joint, contiguous, for the one-configuration path of a control tick.
-        single = tuple((np.ascontiguousarray(o[:3, :3]), np.ascontiguousarray(o[:3, 3]),
-                        np.ascontiguousarray(a), np.ascontiguousarray(k),
-                        np.ascontiguousarray(k2))
-                       for o, a, k, k2 in zip(self.origins, axes, skew, self._skew_squared,
-                                              strict=True))
-        object.__setattr__(self, "_single", single)
-        object.__setattr__(self, "_tip_shift", np.ascontiguousarray(self.tip[:3, 3]))
+        # The one-configuration path of a control tick: joint i's frame after its motion
+        # is R_{i-1} T_i (I + sin q_i K_i + (1 - cos q_i) K_i²) = R_{i-1} (A_i + sin q_i B_i
+        # + (1 - cos q_i) C_i), with A = T, B = T K, C = T K² fixed (B = C = 0 for a
+        # prismatic joint), so all the joints' motions come from one vectorised sum.
+        turns = np.ascontiguousarray(self.origins[:, :3, :3])
+        moving = revolute[:, None, None]
+        fixed = {"_turns": turns, "_turn_skew": np.where(moving, turns @ skew, 0.0),
+                 "_turn_skew_squared": np.where(moving, turns @ (skew @ skew), 0.0),
+                 # per joint, the shift to it and its axis in its parent's frame: (n, 3, 2)
+                 "_shift_axis": np.stack([self.origins[:, :3, 3],
+                                          np.einsum("nij,nj->ni", turns, axes)], axis=-1)}
+        for name, value in fixed.items():
+            value = np.ascontiguousarray(value)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        for name, value in (("_shift_axis_list", fixed["_shift_axis"].tolist()),
+                            ("_revolute_list", revolute.tolist()),
+                            ("_tip_shift_list", self.tip[:3, 3].tolist())):
+            object.__setattr__(self, name, value)
 
     @property
     def n_joints(self) -> int:
@@ -226,26 +240,44 @@ class SerialChain:
         if q.ndim > 1:
             tip, _, linear = self._columns(q)
             return tip, linear.swapaxes(-1, -2)
-        sines, versines = np.sin(q), 1.0 - np.cos(q)
-        rotation, point = _EYE3, np.zeros(3)
+        # Plain floats from here: at 7 joints, numpy's per-call overhead on 3-vectors and
+        # 3 × 3 matrices costs 3× the arithmetic (63 µs against 23 µs).
+        motions = (self._turns + np.sin(q)[:, None, None] * self._turn_skew
+                   + (1.0 - np.cos(q))[:, None, None] * self._turn_skew_squared).tolist()
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        px = py = pz = 0.0
         axes, points = [], []
-        for i, (turn, shift, axis, skew, skew_squared) in enumerate(self._single):
-            point = point + rotation @ shift
-            rotation = rotation @ turn
-            axes.append(rotation @ axis)
-            points.append(point)
-            if self._revolute[i]:
-                rotation = rotation @ (_EYE3 + sines[i] * skew + versines[i] * skew_squared)
+        for (shift_axis, revolute, motion, qi) in zip(self._shift_axis_list, self._revolute_list,
+                                                      motions, q.tolist(), strict=True):
+            (sx, ax), (sy, ay), (sz, az) = shift_axis
+            px += r0 * sx + r1 * sy + r2 * sz
+            py += r3 * sx + r4 * sy + r5 * sz
+            pz += r6 * sx + r7 * sy + r8 * sz
+            zx, zy, zz = r0 * ax + r1 * ay + r2 * az, r3 * ax + r4 * ay + r5 * az, \
+                r6 * ax + r7 * ay + r8 * az
+            axes.append((zx, zy, zz))
+            points.append((px, py, pz))
+            if not revolute:
+                px, py, pz = px + qi * zx, py + qi * zy, pz + qi * zz
+            (m0, m1, m2), (m3, m4, m5), (m6, m7, m8) = motion
+            r0, r1, r2, r3, r4, r5, r6, r7, r8 = (
+                r0 * m0 + r1 * m3 + r2 * m6, r0 * m1 + r1 * m4 + r2 * m7,
+                r0 * m2 + r1 * m5 + r2 * m8, r3 * m0 + r4 * m3 + r5 * m6,
+                r3 * m1 + r4 * m4 + r5 * m7, r3 * m2 + r4 * m5 + r5 * m8,
+                r6 * m0 + r7 * m3 + r8 * m6, r6 * m1 + r7 * m4 + r8 * m7,
+                r6 * m2 + r7 * m5 + r8 * m8)
+        tx, ty, tz = self._tip_shift_list
+        x, y, z = (px + r0 * tx + r1 * ty + r2 * tz, py + r3 * tx + r4 * ty + r5 * tz,
+                   pz + r6 * tx + r7 * ty + r8 * tz)
+        columns = []  # z × (tip − joint) for a revolute joint, z for a prismatic one
+        for (zx, zy, zz), (qx, qy, qz), revolute in zip(axes, points, self._revolute_list,
+                                                        strict=True):
+            if revolute:
+                lx, ly, lz = x - qx, y - qy, z - qz
+                columns.append((zy * lz - zz * ly, zz * lx - zx * lz, zx * ly - zy * lx))
             else:
-                point = point + q[i] * axes[-1]
-        tip = point + rotation @ self._tip_shift
-        z, lever = np.array(axes), tip - np.array(points)
-        linear = np.empty_like(z)  # z × lever, written out (np.cross costs ~10 µs here)
-        linear[:, 0] = z[:, 1] * lever[:, 2] - z[:, 2] * lever[:, 1]
-        linear[:, 1] = z[:, 2] * lever[:, 0] - z[:, 0] * lever[:, 2]
-        linear[:, 2] = z[:, 0] * lever[:, 1] - z[:, 1] * lever[:, 0]
-        linear[~self._revolute] = z[~self._revolute]
-        return tip, linear.T
+                columns.append((zx, zy, zz))
+        return np.array((x, y, z)), np.array(columns).T
 
     @property
     def reach(self) -> float:

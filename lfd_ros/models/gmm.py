@@ -48,6 +48,7 @@ __all__ = [
     "ConvergenceWarning",
     "GaussianMixture",
     "InitMethod",
+    "PointResponsibilities",
     "gaussian_log_density",
     "n_gmm_parameters",
 ]
@@ -335,3 +336,39 @@ def _resolve_clusters(
             halves = (np.arange(members.size) >= members.size // 2).astype(int)
         labels[members[halves == 1]] = int(labels.max()) + 1
     return labels
+
+
+class PointResponsibilities:
+    """``p(k | x)`` of one point (m,) at a time, shape (K,), for a control tick: the
+    mixture's Cholesky factors are inverted once here, not per call (what
+    :meth:`GaussianMixture.predict_proba` does for a batch).
+
+    With :math:`\\Sigma_k = L_k L_k^\\top` and :math:`W_k = L_k^{-1}`,
+    :math:`\\log \\pi_k \\mathcal N(x; \\mu_k, \\Sigma_k) = c_k - \\tfrac12
+    \\|W_k (x - \\mu_k)\\|^2`, :math:`c_k = \\log \\pi_k - \\sum_i \\log (L_k)_{ii}
+    - \\tfrac m2 \\log 2\\pi`.
+    """
+
+    def __init__(self, priors: ArrayLike, means: ArrayLike, covariances: ArrayLike) -> None:
+        self._means = np.array(means, dtype=np.float64)
+        factors = np.linalg.cholesky(np.asarray(covariances, dtype=np.float64))
+        eye = np.eye(self._means.shape[1])
+        self._whiten = np.array([solve_triangular(f, eye, lower=True) for f in factors])
+        self._constants = (np.log(np.maximum(np.asarray(priors, dtype=np.float64), _TINY))
+                           - np.log(np.diagonal(factors, axis1=1, axis2=2)).sum(axis=1)
+                           - 0.5 * self._means.shape[1] * np.log(2.0 * np.pi))
+        self._one = len(self._means) == 1
+        # W_k (x − μ_k) for every k as one product: [W_1; …; W_K] x − [W_1 μ_1; …]
+        k, m = self._means.shape
+        self._stacked = np.ascontiguousarray(self._whiten.reshape(k * m, m))
+        self._shifts = np.einsum("kij,kj->ki", self._whiten, self._means)
+        self._shape = (k, m)
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        if self._one:
+            return np.ones(1)
+        whitened = (self._stacked @ x).reshape(self._shape) - self._shifts
+        log_joint = self._constants - 0.5 * (whitened * whitened).sum(axis=1)
+        weights = np.exp(log_joint - log_joint.max())
+        return weights / weights.sum()
+

@@ -132,10 +132,32 @@ class JointEmbedding:
             return q.copy()
         if self.kind == "pca":
             return (q - self.mean_) @ self.components_
+        if q.ndim == 1:  # one posture (a control tick): ‖q‖² − 2 b·q + ‖b‖², no (M, n) temporary
+            squared = np.maximum(q @ q - 2.0 * (self.basis_ @ q) + self._basis_norms(), 0.0)
+            return self._centred_product(np.exp(squared * (-0.5 / self.width_**2)))
         squared = np.sum((q[..., None, :] - self.basis_) ** 2, axis=-1)
         row = np.exp(-squared / (2.0 * self.width_**2))
         centred = row - row.mean(axis=-1, keepdims=True) - self.gram_row_mean_ + self.gram_mean_
         return centred @ self.coefficients_
+
+    def _centred_product(self, row: FloatArray) -> FloatArray:
+        """(k(q) centred as the Gram matrix) @ α for one kernel row (M,): the centring
+        folded into two vectors computed once, α's column sums and
+        (gram_mean − gram_row_mean) @ α."""
+        folded = getattr(self, "_folded", None)
+        if folded is None:
+            sums = self.coefficients_.sum(axis=0)
+            offset = (self.gram_mean_ - self.gram_row_mean_) @ self.coefficients_
+            folded = self._folded = (sums, offset)
+        sums, offset = folded
+        return row @ self.coefficients_ - row.mean() * sums + offset
+
+    def _basis_norms(self) -> FloatArray:
+        """‖b_j‖² of the basis postures (M,), computed once."""
+        norms = getattr(self, "_norms", None)
+        if norms is None:
+            norms = self._norms = np.einsum("ij,ij->i", self.basis_, self.basis_)
+        return norms
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": self.kind, "variance": self.variance,

@@ -42,7 +42,7 @@ from lfd_ros.errors import MissingNameError
 from lfd_ros.kinematics.bundled import is_urdf_text, load_chain
 from lfd_ros.kinematics.chain import FloatArray, SerialChain
 from lfd_ros.models.base import MotionModel, MotionRunner, StepResult, TaskSpace
-from lfd_ros.models.gmm import GaussianMixture
+from lfd_ros.models.gmm import GaussianMixture, PointResponsibilities
 from lfd_ros.models.gmr import check_mixture
 from lfd_ros.models.inputs import as_demonstration_set, check_positive, model_array
 from lfd_ros.models.joint_embedding import Embedding, JointEmbedding
@@ -383,14 +383,28 @@ def _thin(times: FloatArray, rate_hz: float) -> FloatArray:
 
 
 class JTDSRunner(MotionRunner):
-    """One run of a :class:`JTDS` model: its target (3,) in the chain's base frame, m."""
+    """One run of a :class:`JTDS` model: its target (3,) in the chain's base frame, m.
 
-    __slots__ = ("_started", "_target", "model")
+    One state at a time (a control tick), without the batch machinery: the mixture's
+    factors inverted once (:class:`~lfd_ros.models.gmm.PointResponsibilities`), H and J
+    from the chain's one-configuration path, computed once per step (the velocity and the
+    distance to the target share them)."""
+
+    __slots__ = ("_chain", "_embed", "_responsibilities", "_shape", "_started", "_synergies",
+                 "_target", "_tolerance", "model")
 
     def __init__(self, model: JTDS) -> None:
         self.model = model
         self._target = model.target_.copy()
         self._started = False
+        self._chain, self._embed = model.chain_, model.embedding_.transform
+        k, n = model.synergies_.shape[:2]
+        self._synergies = np.ascontiguousarray(model.synergies_.reshape(k, n * n))
+        self._shape = (n, n)
+        self._tolerance = model.tolerance
+        mixture = model.mixture_
+        self._responsibilities = PointResponsibilities(
+            mixture.priors_, mixture.means_, mixture.covariances_)
 
     @property
     def goal(self) -> FloatArray:
@@ -417,16 +431,24 @@ class JTDSRunner(MotionRunner):
     def start(self, state: ArrayLike, velocity: ArrayLike | None = None) -> None:
         self._started = True
 
+    def _velocity_and_error(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """q̇ = −𝒜(q) Jᵀ e and e = H(q) − x*, for one q (n,)."""
+        position, jacobian = self._chain.position_and_jacobian(q)
+        error = position - self._target
+        theta = self._responsibilities(self._embed(q))
+        blend = (theta @ self._synergies).reshape(self._shape)
+        return blend @ (error @ -jacobian), error
+
     def velocity_at(self, state: ArrayLike) -> FloatArray:
-        return self.model.velocity(np.asarray(state, dtype=float), self._target)
+        return self._velocity_and_error(np.asarray(state, dtype=float))[0]
 
     def distance(self, state: ArrayLike) -> float:
         """‖H(q) − x*‖, m."""
-        return float(np.linalg.norm(self.model.chain_.position(state) - self._target))
+        return float(np.linalg.norm(self._chain.position(state) - self._target))
 
     def step(self, state: FloatArray, dt: float) -> StepResult:
         self._started = True
         state = np.asarray(state, dtype=float)
-        velocity = self.velocity_at(state)
+        velocity, error = self._velocity_and_error(state)
         return StepResult(state + velocity * dt, velocity,
-                          self.distance(state) <= self.model.tolerance)
+                          float(np.sqrt(error @ error)) <= self._tolerance)
