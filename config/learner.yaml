@@ -26,6 +26,7 @@ learner:
     embedding_dimension: 0   # embedding coordinates kept (0 = as many as embedding_variance needs) [jtds]
     kernel_width: 0.0        # kernel PCA width, rad (0 = median distance) [jtds]
     synergy_epsilon: 0.001   # smallest eigenvalue of every synergy matrix (the stability certificate) [jtds]
+    goal_tolerance: 0.005    # a run is done within this distance of its task-space target, m [jtds]
     n_phase_nodes: 21        # phase nodes of the stiffness and damping [assistance]
     phase_bandwidth: 0.05    # width of each phase node's window, in phase [assistance]
     resample_hz: 100.0       # 0 = keep the recorded rate

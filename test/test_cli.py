@@ -33,7 +33,7 @@ def test_inspect_prints_topics_rates_and_demonstrations(capsys: pytest.CaptureFi
 def test_inspect_every_bundled_bag(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["inspect", *map(str, sorted(BUNDLED.iterdir()))]) == 0
     out = capsys.readouterr().out
-    assert out.count("demonstrations on") == 4
+    assert out.count("demonstrations on") == 5
     assert "transforms: world->base_link (static), base_link->tool0" in out
     assert "demonstrations on /stylus/point (split on gaps > 0.5 s): 7" in out
 
@@ -56,14 +56,20 @@ def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     out = capsys.readouterr().out
     # Progress while the nodes (separate processes) fit and move.
     assert "  fitting SEDS on planar_c_shape …" in out and "  fitting DMP on arm_7dof …" in out
-    assert out.count("  started sim_robot (pid ") == 2
-    assert out.count("  model received after ") == 3  # the tele-cooperative one too
+    assert "  fitting JTDS on reach_7dof …" in out
+    assert out.count("  started sim_robot (pid ") == 3
+    assert out.count("  model received after ") == 4  # the tele-cooperative one too
     assert "  moving: distance to the target " in out
-    assert out.count("  reached in ") == 2
+    assert out.count("  reached in ") == 3
+    # JT-DS: a target given on ~/goal, reached in task space (the final error is the tool
+    # point's distance to it, below)
+    assert "  target given on /generator/goal: " in out
+    assert "rad from the nearest demonstrated end posture" in out
     rows = {line.split()[0]: line.split() for line in out.splitlines()
-            if line.startswith(("planar_seds ", "arm_dmp "))}
+            if line.startswith(("planar_seds ", "arm_dmp ", "arm_jtds "))}
     assert rows["planar_seds"][1] == "SEDS" and rows["arm_dmp"][1] == "DMP"
-    for name in ("planar_seds", "arm_dmp"):
+    assert rows["arm_jtds"][1] == "JTDS"
+    for name in ("planar_seds", "arm_dmp", "arm_jtds"):
         assert float(rows[name][2]) > 0  # fit time, from the learner's ~/summary
         assert float(rows[name][3]) > 0  # time to converge
         assert float(rows[name][4]) < 5e-3  # final error: converged to the target
@@ -76,6 +82,7 @@ def test_demo_runs_end_to_end_records_a_bag_and_draws_the_field(
     assert counts["/planar_seds/end_effector/pose"] > 100
     assert counts["/arm_dmp/joint_states"] > 100
     assert counts["/arm_dmp/forward_velocity_controller/commands"] > 100
+    assert counts["/arm_jtds/joint_states"] > 100
     png = (tmp_path / "demo_planar.png").read_bytes()
     assert png.startswith(b"\x89PNG") and len(png) > 20_000
     # The generator's RViz markers, replayable from the bag, and drawn from it.

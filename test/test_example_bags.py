@@ -10,6 +10,7 @@ import pytest
 
 from lfd_ros.cli import main
 from lfd_ros.data import bags, example_bags, synthetic
+from lfd_ros.kinematics import load_chain
 
 BUNDLED = Path(__file__).resolve().parents[1] / "bags"
 EXPECTED = {  # name: (demonstrations, dimensions, rate Hz)
@@ -17,6 +18,7 @@ EXPECTED = {  # name: (demonstrations, dimensions, rate Hz)
     "planar_s_shape": (7, 2, 100.0),
     "reach_3d": (5, 7, 100.0),
     "arm_7dof": (5, 7, 500.0),
+    "reach_7dof": (10, 7, 100.0),
 }
 
 
@@ -30,6 +32,8 @@ def test_bundled_bag_holds_the_documented_demonstrations(example: example_bags.E
         assert demo.mean_rate == pytest.approx(rate, rel=1e-3)
         assert 2.0 < demo.duration < 4.5
     goals = np.array([demo.goal[:3] for demo in demos])
+    if example.name == "reach_7dof":  # one Cartesian target from many postures
+        goals = load_chain("panda").position(np.array([demo.goal for demo in demos]))
     assert np.ptp(goals, axis=0).max() < 0.01  # a common target, up to noise
     size = sum(f.stat().st_size for f in (BUNDLED / example.name).rglob("*") if f.is_file())
     assert size < 2e6

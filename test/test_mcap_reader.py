@@ -32,6 +32,7 @@ BUNDLED_TOPICS = {
     "reach_3d": {"/end_effector/pose": conv.POSE_STAMPED, "/tf": conv.TF_MESSAGE,
                  "/tf_static": conv.TF_MESSAGE, "/demonstration_active": conv.BOOL},
     "arm_7dof": {"/joint_states": conv.JOINT_STATE, "/demonstration_active": conv.BOOL},
+    "reach_7dof": {"/joint_states": conv.JOINT_STATE, "/demonstration_active": conv.BOOL},
 }
 
 

@@ -51,9 +51,9 @@ def _layer(module: str) -> str:
 #: (``evaluation.metrics``) only need data, and the models use them to choose their size.
 ALLOWED: dict[str, set[str]] = {
     "errors": set(),
-    "data": {"errors", "data"},
-    "evaluation.metrics": {"errors", "data"},
     "kinematics": {"errors", "kinematics"},
+    "data": {"errors", "data", "kinematics"},  # synthetic arm motions need the arm's FK
+    "evaluation.metrics": {"errors", "data"},
     "models": {"errors", "data", "evaluation.metrics", "kinematics", "models"},
     "control": {"errors", "models", "control"},
     "evaluation": {"errors", "data", "models", "evaluation", "evaluation.metrics"},

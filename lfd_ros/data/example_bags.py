@@ -14,9 +14,17 @@ planar_s_shape     7 S-shaped strokes on a table, 100 Hz        /stylus/point
 reach_3d           5 end-effector reaches, pose at 100 Hz       /end_effector/pose, /tf
 arm_7dof           5 Panda arm motions, 7 joints + 2 fingers,   /joint_states
                    500 Hz
+reach_7dof         10 Panda reaches, the flange to one point    /joint_states
+                   from varied postures into varied elbow
+                   (null-space) postures, 7 joints + 2
+                   fingers, 100 Hz
 =================  ==========================================  ========================
 
-Each bag also has ``/demonstration_active`` (the marker).
+Each bag also has ``/demonstration_active`` (the marker). ``reach_7dof`` (the JT-DS bag,
+:func:`~lfd_ros.data.synthetic.reach_7dof`: the flange of the bundled Panda at
+:data:`~lfd_ros.data.synthetic.REACH_7DOF_TARGET` in ``panda_link0`` at every
+demonstration's end) draws from its own random stream, so the bags before it are the same
+with or without it.
 """
 
 from __future__ import annotations
@@ -80,6 +88,13 @@ EXAMPLES: tuple[ExampleBag, ...] = (
         "/joint_states",
         {"joints": synthetic.PANDA_ARM_JOINTS},
     ),
+    ExampleBag(
+        "reach_7dof",
+        "7-joint Panda reaches at 100 Hz, the flange to one Cartesian target from varied "
+        "null-space postures (finger joints ignored)",
+        "/joint_states",
+        {"joints": synthetic.PANDA_ARM_JOINTS},
+    ),
 )
 
 
@@ -140,6 +155,16 @@ def _write_reach(path: Path, rng: np.random.Generator) -> None:
 
 def _write_arm(path: Path, rng: np.random.Generator) -> None:
     demos = synthetic.joint_motion_7dof(n_demos=5, rate_hz=500.0, rng=rng, t0=1.0, gap_s=GAP_S)
+    _write_joint_states(path, demos, rng)
+
+
+def _write_reach_7dof(path: Path, rng: np.random.Generator) -> None:
+    demos = synthetic.reach_7dof(n_demos=10, rate_hz=100.0, rng=rng, t0=1.0, gap_s=GAP_S)
+    _write_joint_states(path, demos, rng)
+
+
+def _write_joint_states(path: Path, demos: Sequence[Demonstration],
+                        rng: np.random.Generator) -> None:
     with bags.BagWriter(path, overwrite=True) as bag:
         _write_markers(bag, demos)
         for demo in demos:
@@ -153,7 +178,8 @@ def _write_arm(path: Path, rng: np.random.Generator) -> None:
 def generate_example_bags(output: Path, seed: int = 7) -> list[Path]:
     """Write every bag of :data:`EXAMPLES` into ``output`` (replacing existing ones).
 
-    The same seed gives the same demonstrations.
+    The same seed gives the same demonstrations (``reach_7dof`` draws from the stream
+    ``[seed, 1]``, the others in turn from ``seed``).
     """
     output.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -162,6 +188,7 @@ def generate_example_bags(output: Path, seed: int = 7) -> list[Path]:
         "planar_s_shape": lambda path: _write_planar(path, "s_shape", rng),
         "reach_3d": lambda path: _write_reach(path, rng),
         "arm_7dof": lambda path: _write_arm(path, rng),
+        "reach_7dof": lambda path: _write_reach_7dof(path, np.random.default_rng([seed, 1])),
     }
     paths = []
     for example in EXAMPLES:

@@ -7,7 +7,9 @@ Clean-room generators of the three kinds of motion the package learns from:
   :data:`PLANAR_TARGET` ``(0, 0)`` from starts a few centimetres apart;
 - :func:`reach_3d`: an end-effector reach with orientation (position + unit quaternion);
 - :func:`joint_motion_7dof`: a Franka-Panda-like 7-joint arm motion with joint velocities
-  and, optionally, the two gripper finger joints.
+  and, optionally, the two gripper finger joints;
+- :func:`reach_7dof`: Panda reaches that all bring the flange to one Cartesian target,
+  each from its own start posture and into its own null-space (elbow) posture.
 
 Every generator is a deterministic function of its ``rng`` (a
 :class:`numpy.random.Generator` or a seed), so the same seed gives the same arrays.
@@ -50,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data import quaternion
 from lfd_ros.data.demonstration import Demonstration, Source
+from lfd_ros.kinematics import SerialChain, load_chain
 
 FloatArray = NDArray[np.float64]
 RngLike = np.random.Generator | int | None
@@ -97,6 +100,14 @@ PANDA_GOAL_CONFIGURATION: tuple[float, ...] = (0.45, 0.30, -0.20, -1.95, 0.10, 2
 #: Finger opening at the start and at the end of :func:`joint_motion_7dof`, metres.
 FINGER_OPEN = 0.0399
 FINGER_CLOSED = 0.01
+#: Common target of :func:`reach_7dof`: the flange (panda_link8) in panda_link0, m.
+REACH_7DOF_TARGET: tuple[float, float, float] = (0.45, 0.10, 0.30)
+#: Start and end postures of :func:`reach_7dof` keep this far inside the joint limits, rad
+#: (the motion in between at least a third of it).
+REACH_7DOF_MARGIN = 0.15
+#: Half-width of the uniform spread of :func:`reach_7dof` starts around
+#: :data:`PANDA_READY_CONFIGURATION`, per joint, rad.
+REACH_7DOF_START_SPREAD: tuple[float, ...] = (0.5, 0.3, 0.5, 0.3, 0.5, 0.3, 0.5)
 
 #: Low-frequency deviation modes ``sin(k pi s)`` used for smooth spatial variability.
 _MODES = np.arange(1, 4)
@@ -574,6 +585,244 @@ def joint_motion_7dof(
     return _finish(demos, gap_s, t0)
 
 
+# --------------------------------------------------------------------------- 7-joint reach
+
+#: Differential IK of :func:`reach_7dof`: feedback gains of the tool point and of the
+#: null-space posture (1/s), damping of the least squares (m), and the smallest singular
+#: value of the position Jacobian a demonstration may pass through (m/rad).
+_TASK_GAIN = 30.0
+_POSTURE_GAIN = 6.0
+_DAMPING = 0.01
+_MIN_SINGULAR_VALUE = 0.05
+_MAX_ATTEMPTS = 100
+
+
+def _damped_inverse(jacobian: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    """Damped least-squares inverse ``Jᵀ (J Jᵀ + λ² I)⁻¹`` (n, 3) of a position Jacobian
+    (3, n), the projector ``I − J⁺ J`` (n, n) onto its null space (undamped, so the posture
+    term never moves the tool point), and its smallest singular value."""
+    u, sigma, vt = np.linalg.svd(jacobian)
+    rows = vt[: sigma.size]
+    damped = rows.T @ ((sigma / (sigma**2 + _DAMPING**2))[:, None] * u.T)
+    null = np.eye(jacobian.shape[1]) - rows.T @ rows
+    return damped, null, float(sigma[-1])
+
+
+def _posture_at(chain: SerialChain, target: FloatArray, preferred: FloatArray,
+                iterations: int = 200) -> tuple[FloatArray, float]:
+    """A posture with the tool point at ``target`` near ``preferred`` (Newton steps on the
+    tool point, a pull to ``preferred`` in the null space); and its tool-point error, m."""
+    q = preferred.copy()
+    for _ in range(iterations):
+        position, jacobian = chain.position_and_jacobian(q)
+        damped, null, _ = _damped_inverse(jacobian)
+        step = damped @ (target - position) + null @ (0.5 * (preferred - q))
+        q = q + step
+        if np.linalg.norm(step) < 1e-12:
+            break
+    error = chain.position(q) - target
+    return q, float(np.linalg.norm(error))
+
+
+def reach_7dof(
+    n_demos: int = 10,
+    rate_hz: float = 100.0,
+    rng: RngLike = None,
+    *,
+    target: ArrayLike = REACH_7DOF_TARGET,
+    swivel: float = 0.5,
+    with_gripper: bool = True,
+    t0: float = 0.0,
+    gap_s: float | None = None,
+    duration_s: float = 3.0,
+    duration_jitter: float = 0.15,
+    still_s: tuple[float, float] = (0.2, 0.4),
+    position_noise: float = 1e-5,
+    velocity_noise: float = 1e-3,
+    finger_noise: float = 1e-5,
+) -> list[Demonstration]:
+    """Kinesthetic-like Panda reaches: one Cartesian target, many joint postures.
+
+    Every demonstration brings the flange (``panda_link8`` of the bundled Panda,
+    :func:`~lfd_ros.kinematics.load_chain`) to the same point ``target`` in
+    ``panda_link0``, from its own start posture and into its own null-space posture, the
+    redundancy a joint-space model to a task-space target (JT-DS) is learned from.
+
+    Postures: the start is drawn uniformly within :data:`REACH_7DOF_START_SPREAD` of
+    :data:`PANDA_READY_CONFIGURATION` (kept :data:`REACH_7DOF_MARGIN` inside the joint
+    limits, with the flange 0.25–0.6 m from the target and at least 0.1 m above the base).
+    The end posture is the posture at the target nearest (by a null-space pull) to the start
+    with the elbow turned: joint 3 offset by ``swivel`` × a value in (−1, 1), stratified
+    over the demonstrations (demonstration m draws from the m-th of ``n_demos`` equal bins,
+    in a random order) so their elbows differ, and joint 7 by up to ±0.3 rad.
+
+    Motion, during the move of duration ``T`` with the minimum-jerk progress
+    ``s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5``: the flange follows
+
+    ``p(s) = p0 + s (x* - p0) + h 4 s (1 - s) n + sum_k a_k sin(k pi s)``,
+
+    a straight line bowed by ``h`` (2–6 cm per 0.4 m of reach) towards ``n`` (upwards,
+    perpendicular to the line, randomly tilted) plus smooth deviations ``a_k`` of ~3 mm;
+    the posture reference ``r(s) = q0 + s (q_end - q0) + sum_k b_k sin(k pi s)``
+    (``b_k`` ~0.03 rad) moves the arm through the null space. The joints follow by
+    differential inverse kinematics,
+
+    ``q' = J⁺_λ (p' + K_p (p - H(q))) + (I - J⁺ J) (r' + K_n (r - q))``,
+
+    with J the flange's position Jacobian, ``J⁺_λ`` its damped least-squares inverse
+    (λ = 0.01 m), ``I - J⁺ J`` the projector onto its null space, ``K_p`` = 30 /s and
+    ``K_n`` = 6 /s, integrated by fourth-order Runge–Kutta at the sample rate. The recorded
+    velocities are ``q'`` at the samples (plus noise). At rest, before and after the move,
+    the flange holds still; at the last sample it is within ~1e-8 m of ``target`` before
+    noise. A draw whose motion comes closer to a joint limit than a third of the margin
+    (0.05 rad), passes near a singularity (smallest singular value of J below 0.05 m/rad)
+    or exceeds half a velocity limit is drawn again.
+
+    Gripper (``with_gripper=True``): both fingers stay open at :data:`FINGER_OPEN` (a reach
+    to a pre-grasp point), with noise; the names are then :data:`PANDA_ARM_JOINTS` followed
+    by :data:`PANDA_FINGER_JOINTS`, as a Panda's ``/joint_states``.
+
+    Parameters
+    ----------
+    n_demos : int
+        Number of demonstrations.
+    rate_hz : float
+        Sample rate, Hz.
+    rng : numpy.random.Generator or int or None
+        Random source or seed (None: fresh OS entropy, not reproducible).
+    target : array_like, shape (3,)
+        The common flange target in ``panda_link0``, m.
+    swivel : float
+        Largest elbow (joint 3) offset of the end posture from the start's, rad (>= 0).
+    with_gripper : bool
+        Append the two finger joints (positions in m, velocities in m/s).
+    t0, gap_s, duration_s, duration_jitter, still_s
+        As in :func:`planar_shape`.
+    position_noise : float
+        Standard deviation of the encoder-like noise on the arm joints, rad (the default,
+        1e-5 rad, moves the flange by ~0.01 mm, so the ends stay within 0.1 mm of
+        ``target``).
+    velocity_noise : float
+        Standard deviation of the noise on the arm joint velocities, rad/s (the finger
+        velocities get ``velocity_noise / 10`` m/s).
+    finger_noise : float
+        Standard deviation of the noise on the finger positions, m.
+
+    Returns
+    -------
+    list of Demonstration
+        Positions and velocities shape (T_i, 7), or (T_i, 9) with the gripper, rad and
+        rad/s (m and m/s for the fingers); frame ``""`` (joint space).
+
+    Raises
+    ------
+    ValueError
+        A bad argument.
+    RuntimeError
+        No admissible demonstration in 100 draws (``target`` out of comfortable reach).
+    """
+    _check_common(n_demos, rate_hz, duration_s, duration_jitter, still_s)
+    goal = np.asarray(target, dtype=np.float64)
+    if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f"target must be a finite point (x, y, z), got {target!r}")
+    if not swivel >= 0:
+        raise ValueError(f"swivel must be >= 0 rad, got {swivel}")
+    gen = _generator(rng)
+    chain = load_chain("panda")
+    lower = np.asarray(PANDA_LOWER_LIMITS) + REACH_7DOF_MARGIN
+    upper = np.asarray(PANDA_UPPER_LIMITS) - REACH_7DOF_MARGIN
+    ready = np.asarray(PANDA_READY_CONFIGURATION)
+    speed_limit = 0.5 * np.asarray(PANDA_VELOCITY_LIMITS)
+    elbows = 2.0 * (gen.permutation(n_demos) + gen.uniform(0.2, 0.8, n_demos)) / n_demos - 1.0
+    names = PANDA_ARM_JOINTS + (PANDA_FINGER_JOINTS if with_gripper else ())
+    demos = []
+    for i in range(n_demos):
+        for _ in range(_MAX_ATTEMPTS):
+            timing = _timing(gen, rate_hz, t0, duration_s, duration_jitter, still_s)
+            spread = np.asarray(REACH_7DOF_START_SPREAD)
+            start = np.clip(ready + gen.uniform(-spread, spread), lower, upper)
+            preferred = start.copy()
+            preferred[2] += swivel * elbows[i]
+            preferred[6] += gen.uniform(-0.3, 0.3)
+            end, miss = _posture_at(chain, goal, np.clip(preferred, lower, upper))
+            p0 = chain.position(start)
+            chord = goal - p0
+            distance = float(np.linalg.norm(chord))
+            along = chord / max(distance, 1e-12)
+            lift = np.array([0.0, 0.0, 1.0]) + gen.normal(0.0, 0.3, 3)
+            side = lift - lift.dot(along) * along
+            side /= np.linalg.norm(side)
+            bow = gen.uniform(0.02, 0.06) * distance / 0.4
+            wobble = gen.normal(0.0, 0.003, (_MODES.size, 3))
+            twist = gen.normal(0.0, 0.03, (_MODES.size, 7))
+            if (miss > 1e-9 or not np.all((end > lower) & (end < upper))
+                    or not 0.25 < distance < 0.6 or p0[2] < 0.1):
+                continue
+            clean, velocity, smallest = _follow(
+                chain, timing, start, end, p0, chord, bow * side, wobble, twist, rate_hz)
+            inside = np.all((clean > lower - 2 * REACH_7DOF_MARGIN / 3)
+                            & (clean < upper + 2 * REACH_7DOF_MARGIN / 3))
+            final = float(np.linalg.norm(chain.position(clean[-1]) - goal))
+            if (inside and smallest >= _MIN_SINGULAR_VALUE and final < 1e-6
+                    and np.all(np.abs(velocity) <= speed_limit)):
+                break
+        else:
+            raise RuntimeError(f"reach_7dof: no admissible demonstration to {goal.tolist()} "
+                               f"in {_MAX_ATTEMPTS} draws")
+        position = clean + position_noise * gen.standard_normal(clean.shape)
+        velocity = velocity + velocity_noise * gen.standard_normal(clean.shape)
+        fingers = FINGER_OPEN + finger_noise * gen.standard_normal((clean.shape[0], 2))
+        finger_velocity = 0.1 * velocity_noise * gen.standard_normal(fingers.shape)
+        if with_gripper:
+            position = np.concatenate([position, fingers], axis=1)
+            velocity = np.concatenate([velocity, finger_velocity], axis=1)
+        demos.append(Demonstration(
+            timing.times, position, names=names, velocities=velocity, frame_id="",
+            source=_source(timing.times), label=f"synthetic reach_7dof {i + 1}/{n_demos}",
+        ))
+    return _finish(demos, gap_s, t0)
+
+
+def _follow(chain: SerialChain, timing: _Timing, start: FloatArray, end: FloatArray,
+            p0: FloatArray, chord: FloatArray, bow: FloatArray, wobble: FloatArray,
+            twist: FloatArray, rate_hz: float) -> tuple[FloatArray, FloatArray, float]:
+    """The joints of one :func:`reach_7dof` demonstration (T, 7), rad, their velocities
+    (T, 7), rad/s, and the smallest singular value of J met, m/rad: the differential
+    inverse kinematics of the flange path and posture reference, by RK4 on the samples."""
+    duration, begin = timing.duration, timing.start
+
+    def reference(t: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        tau = np.array([min(max((t - begin) / duration, 0.0), 1.0)])
+        s, rate = minimum_jerk(tau), minimum_jerk(tau, 1) / duration
+        path = (p0 + s * chord + 4.0 * s * (1.0 - s) * bow + _deviation(s, wobble))[0]
+        path_dot = (chord + 4.0 * (1.0 - 2.0 * s) * bow + _deviation_ds(s, wobble))[0] * rate
+        posture = (start + s * (end - start) + _deviation(s, twist))[0]
+        posture_dot = ((end - start) + _deviation_ds(s, twist))[0] * rate
+        return path, path_dot, posture, posture_dot
+
+    def joint_velocity(t: float, q: FloatArray) -> tuple[FloatArray, float]:
+        path, path_dot, posture, posture_dot = reference(t)
+        position, jacobian = chain.position_and_jacobian(q)
+        damped, null, smallest = _damped_inverse(jacobian)
+        return (damped @ (path_dot + _TASK_GAIN * (path - position))
+                + null @ (posture_dot + _POSTURE_GAIN * (posture - q))), smallest
+
+    h = 1.0 / rate_hz
+    q = start.copy()
+    positions = np.empty((timing.relative.size, start.size))
+    velocities = np.empty_like(positions)
+    smallest = np.inf
+    for k, t in enumerate(timing.relative):
+        k1, singular = joint_velocity(float(t), q)
+        positions[k], velocities[k] = q, k1
+        smallest = min(smallest, singular)
+        k2, _ = joint_velocity(float(t) + h / 2, q + h / 2 * k1)
+        k3, _ = joint_velocity(float(t) + h / 2, q + h / 2 * k2)
+        k4, _ = joint_velocity(float(t) + h, q + h * k3)
+        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return positions, velocities, smallest
+
+
 __all__ = [
     "FINGER_CLOSED",
     "FINGER_OPEN",
@@ -588,6 +837,9 @@ __all__ = [
     "PLANAR_NAMES",
     "PLANAR_SHAPES",
     "PLANAR_TARGET",
+    "REACH_7DOF_MARGIN",
+    "REACH_7DOF_START_SPREAD",
+    "REACH_7DOF_TARGET",
     "REACH_FRAME",
     "REACH_GOAL_ORIENTATION",
     "REACH_GOAL_POSITION",
@@ -597,4 +849,5 @@ __all__ = [
     "minimum_jerk",
     "planar_shape",
     "reach_3d",
+    "reach_7dof",
 ]

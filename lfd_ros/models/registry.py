@@ -707,6 +707,9 @@ register(ModelType(
         Hyperparameter("synergy_epsilon", "smallest eigenvalue of every synergy matrix "
                        "(the stability certificate)", argument="epsilon", minimum=1e-12,
                        maximum=1e6),
+        Hyperparameter("goal_tolerance", "a run is done within this distance of its "
+                       "task-space target, m", argument="tolerance", minimum=1e-9,
+                       maximum=10.0),
     ),
     fitter=_fit_jtds,
 ))

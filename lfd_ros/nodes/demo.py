@@ -20,7 +20,11 @@ shows them, rendered from the bag (``output/demo_markers.png``, docs/rviz.md).
    commands (as MoveIt Servo would be).
 2. ``arm_dmp``: a DMP on the 7-joint arm motions, a joint robot driven by a ros2_control
    style Float64MultiArray velocity command.
-3. ``tele_coop``: tele-cooperative demonstrations through a 3-joint master and a 2-joint
+3. ``arm_jtds``: JT-DS on the 7-joint reaches (one Cartesian target, many postures); the
+   demo gives the generator a target on ``~/goal`` (x, y, z) that no demonstration ended
+   at, and the arm reaches it in task space from a start in no demonstration; it prints
+   how far the final posture is from the demonstrated ones.
+4. ``tele_coop``: tele-cooperative demonstrations through a 3-joint master and a 2-joint
    slave with a scripted therapist and child, the assistance learned from them, then given
    by the slave alone; it prints how much closer to the motion the child moves with
    assistance than without (:mod:`lfd_ros.nodes.demo_teleop`).
@@ -73,6 +77,10 @@ if TYPE_CHECKING:
 
 PLANAR_START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # above and left of every C stroke
 ARM_START = [0.1, -0.7, 0.0, -2.3, 0.0, 1.6, 0.8]
+#: The JT-DS scenario: where the arm starts (in no demonstration) and how far from the
+#: demonstrated Cartesian target the target given on ~/goal is, m.
+REACH_START = [0.3, -0.5, -0.3, -2.0, 0.2, 1.9, 0.5]
+REACH_GOAL_OFFSET = (0.06, -0.08, 0.05)
 #: Set in the environment of the nodes and of the observer unless the user set them.
 ROS_DEFAULTS = {
     # UDP only: a shared-memory publish stall (docs/transport.md).
@@ -87,7 +95,7 @@ DISCOVERY_CHOICES = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "ROS
 #: The nodes' default names, hence their topics.
 MODEL_TOPIC, SUMMARY_TOPIC = "/learner/model", "/learner/summary"
 DONE_TOPIC, DIAGNOSTICS_TOPIC = "/generator/motion_done", "/diagnostics"
-START_SERVICE = "/generator/start"
+START_SERVICE, GOAL_TOPIC = "/generator/start", "/generator/goal"
 MARKERS_TOPIC, MARKER_ARRAY = "/generator/markers", "visualization_msgs/msg/MarkerArray"
 #: Recording: best effort matches reliable and best-effort publishers alike and never makes
 #: a node's publisher wait for this process.
@@ -114,6 +122,9 @@ class Scenario:
     state: tuple[str, Any]
     command: tuple[str, Any]
     unit: str
+    #: A target for ``~/goal`` before the start: the model's goal shifted by this (None:
+    #: the model's own goal).
+    goal_offset: tuple[float, ...] | None = None
 
     def fit_config(self) -> FitConfig:
         """The learner's :class:`FitConfig` (its defaults with this scenario's values)."""
@@ -127,7 +138,7 @@ class Scenario:
 
 
 def scenarios(bag_folder: Path) -> list[Scenario]:
-    """The two scenarios of the demo, reading bags from ``bag_folder``."""
+    """The learner + generator scenarios of the demo, reading bags from ``bag_folder``."""
     arm = list(synthetic.PANDA_ARM_JOINTS)
     return [
         Scenario(
@@ -158,6 +169,19 @@ def scenarios(bag_folder: Path) -> list[Scenario]:
             state=("/joint_states", JointState),
             command=("/forward_velocity_controller/commands", Float64MultiArray),
             unit="rad",
+        ),
+        Scenario(
+            "arm_jtds",
+            "JT-DS on the 7-joint reaches, a target on ~/goal no demonstration ended at, "
+            "joint robot, velocity controller commands",
+            learner={"bag_paths": [str(bag_folder / "reach_7dof")], "joints": arm,
+                     "model_type": "jtds", "n_components": 0, "goal_tolerance": 0.001},
+            generator={"rate_hz": 200.0, "max_velocity": [1.0], "autostart": False},
+            sim={"joint_names": arm, "initial_positions": REACH_START},
+            state=("/joint_states", JointState),
+            command=("/forward_velocity_controller/commands", Float64MultiArray),
+            unit="m",
+            goal_offset=REACH_GOAL_OFFSET,
         ),
     ]
 
@@ -247,10 +271,15 @@ class Observer:
         self.done_at: float | None = None
         self.statistics: dict[str, float] = {}
         self.statistics_at: float | None = None
+        #: The class name of the generator's model, from its /diagnostics ("": not yet).
+        self.generator_model = ""
         self.first_command_at: float | None = None
         #: When the ``~/start`` request that the generator accepted was sent (monotonic s).
         self.started_at: float | None = None
         self._start_client = self.node.create_client(Trigger, START_SERVICE)
+        self._goal_publisher = self.node.create_publisher(Float64MultiArray, GOAL_TOPIC, 10)
+        #: The target given on ``~/goal`` (None: the model's own).
+        self.goal: np.ndarray | None = None
         self._start_call: tuple[float, Any] | None = None
         self.node.create_subscription(String, MODEL_TOPIC, self._on_model, MODEL_QOS)
         self.node.create_subscription(String, SUMMARY_TOPIC, self._on_summary, MODEL_QOS)
@@ -279,6 +308,7 @@ class Observer:
             values = {item.key: item.value for item in status.values}
             if "achieved_rate_hz" not in values:
                 continue  # not the generator's
+            self.generator_model = values.get("model", "")
             statistics = {}
             for key in STATISTICS:
                 with contextlib.suppress(KeyError, ValueError):
@@ -315,13 +345,24 @@ class Observer:
                                 self._start_client.call_async(Trigger.Request()))
         return False
 
+    def give_goal(self, goal: np.ndarray) -> bool:
+        """Publish ``goal`` on ``~/goal`` once the generator subscribes; True once sent
+        (it is then the target :meth:`distance` measures against)."""
+        if self._goal_publisher.get_subscription_count() == 0:
+            return False
+        self._goal_publisher.publish(Float64MultiArray(data=[float(v) for v in goal]))
+        self.goal = np.array(goal, dtype=np.float64)
+        return True
+
     def fit_time(self) -> float | None:
         """The learner's fit time from its summary, s (None before the summary)."""
         value = None if self.summary is None else self.summary.get("fit_time_s")
         return float(value) if isinstance(value, (int, float)) else None
 
     def distance(self) -> float | None:
-        """Distance of the newest state to the model's target (None before both)."""
+        """Distance of the newest state to the target — the one given on ``~/goal``, else
+        the model's —, in the model's task space when it has one (JT-DS: the tool point's,
+        m), else in its state space (None before a model and a state)."""
         samples = self.recorded[self.state_topic]
         if self.model is None or not samples:
             return None
@@ -329,7 +370,10 @@ class Observer:
             state = _model_state(samples[-1][1], self.model.names_)
         except (KeyError, LfdError):  # the state lacks a dimension of the model
             return None
-        return float(np.linalg.norm(state - np.asarray(self.model.goal)))
+        target = np.asarray(self.model.goal if self.goal is None else self.goal)
+        task = self.model.task_space
+        point = state if task is None else task.position(state)
+        return float(np.linalg.norm(point - target))
 
     def close(self) -> None:
         """Destroy the node and shut the context down."""
@@ -406,6 +450,18 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
     _say(f"  model received after {observer.model_at - started:.1f} s: {type(model).__name__} "
          f"({dimensions})" + ("" if fit_time is None else f", fitted in {fit_time:.3f} s"))
 
+    if scenario.goal_offset is not None:  # a target no demonstration ended at
+        goal = np.asarray(model.goal) + np.asarray(scenario.goal_offset)
+        # Once the generator runs the model (a goal before it would be ignored).
+        if not wait_until(observer, children, lambda: observer.generator_model
+                          == type(model).__name__ and observer.give_goal(goal),
+                          timeouts.start):
+            raise ScenarioFailedError(
+                f"the generator did not take the model and subscribe to {GOAL_TOPIC} within "
+                f"{timeouts.start:g} s (its model: {observer.generator_model or 'none'}); "
+                f"its last lines:\n{tail('generator')}")
+        _say(f"  target given on {GOAL_TOPIC}: {np.round(goal, 3).tolist()} (the "
+             f"demonstrations ended at {np.round(np.asarray(model.goal), 3).tolist()})")
     # The demo starts the motion (generator autostart off) once it sees the state and the
     # command publisher, so the time to converge counts from the motion's first command.
     if not wait_until(observer, children, lambda: observer.observing() and observer.try_start()
@@ -438,9 +494,35 @@ def _observe(scenario: Scenario, observer: Observer, nodes: Mapping[str, NodePro
         return _outcome(scenario, observer, failure=failure)
     assert observer.done_at is not None
     assert observer.started_at is not None
+    tolerance = getattr(model, "tolerance", None)
+    distance = observer.distance()
+    if observer.goal is not None and tolerance is not None and (
+            distance is None or distance > 2 * tolerance):
+        failure = (f"done, but {final_error} {scenario.unit} from the target given on "
+                   f"{GOAL_TOPIC} (tolerance {tolerance:g})")
+        _say(f"  {failure}")
+        return _outcome(scenario, observer, failure=failure)
     converge_time = observer.done_at - observer.started_at
     _say(f"  reached in {converge_time:.1f} s, final error {final_error} {scenario.unit}")
+    if model.task_space is not None:
+        _say(f"  {_posture_note(scenario, observer, model)}")
     return _outcome(scenario, observer, converge_time=converge_time)
+
+
+def _posture_note(scenario: Scenario, observer: Observer, model: MotionModel) -> str:
+    """How far the final joint posture is from the demonstrated end postures (a
+    task-space goal leaves the posture to the model: JT-DS keeps the demonstrated one)."""
+    samples = observer.recorded[scenario.state[0]]
+    try:
+        final = _model_state(samples[-1][1], model.names_)
+        demos = read(scenario.fit_config()).select(model.names_)
+    except (KeyError, LfdError) as err:
+        return f"posture not compared: {err}"
+    ends = np.array([demo.positions[-1] for demo in demos])
+    start = _model_state(samples[0][1], model.names_)
+    return (f"final posture {np.linalg.norm(ends - final, axis=1).min():.3f} rad from the "
+            f"nearest demonstrated end posture (the start: "
+            f"{np.linalg.norm(ends - start, axis=1).min():.3f} rad)")
 
 
 def _outcome(scenario: Scenario, observer: Observer, converge_time: float | None = None,
@@ -607,7 +689,8 @@ def run_demo(output: Path, timeouts: Timeouts | None = None
             title=f"{planar.model} on the C strokes: /generator/markers (from the bag)"))
     _say("")
     _say(format_summary(outcomes))
-    _say("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp")
+    _say("\nfinal error: m for planar_seds, rad (Euclidean over 7 joints) for arm_dmp, m "
+         "(the tool point's, to the target given on ~/goal) for arm_jtds")
     _say("\n" + format_teleop_summary(teleop))
     for result in [*outcomes, teleop]:
         if result.failure:
