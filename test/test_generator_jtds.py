@@ -159,3 +159,31 @@ def test_the_learner_fits_jtds_on_the_robot_description_it_receives(
     assert isinstance(model, JTDS) and model.chain_.to_dict() == PANDA.to_dict()
     assert model.to_dict()["robot"] == "robot_description"  # not the whole URDF
     assert "<robot" not in response.message
+
+
+def test_the_markers_show_the_target_and_the_tool_points_planned_path(
+        ros: RosHarness, model: JTDS) -> None:
+    """A joint-space model with a task space is drawn in it: the goal sphere at the
+    target, the planned path as the tool point's, from where the flange is to the
+    target."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    generator, _ = running(ros, model, marker_frame=PANDA.base_link)
+    assert ros.spin_until(lambda: generator.scene is not None
+                          and generator.scene.path is not None, 60)
+    markers: list[MarkerArray] = []  # latched: subscribed now, the path still arrives
+    ros.node("marker_reader").create_subscription(
+        MarkerArray, "/generator/markers", markers.append, MODEL_QOS)
+
+    def drawn() -> list[Marker]:
+        return [m for m in markers[-1].markers if m.action == Marker.ADD] if markers else []
+
+    assert ros.spin_until(lambda: any(m.ns == "planned_path" for m in drawn()), 60)
+    goal = next(m for m in drawn() if m.ns == "goal")
+    np.testing.assert_allclose([goal.pose.position.x, goal.pose.position.y,
+                                goal.pose.position.z], model.target_, atol=1e-9)
+    path = next(m for m in drawn() if m.ns == "planned_path")
+    assert path.header.frame_id == PANDA.base_link
+    points = np.array([[p.x, p.y, p.z] for p in path.points])
+    np.testing.assert_allclose(points[0], PANDA.position(START), atol=0.05)  # moving
+    assert np.linalg.norm(points[-1] - model.target_) <= 2 * model.tolerance
