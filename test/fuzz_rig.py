@@ -172,13 +172,14 @@ class RefusalLog:
     failure a hypothesis counterexample) still run over all examples: a refusal is logged
     (WARN/ERROR) with the topic name, and not once per message.
 
-    Each kind of problem is waited for (``wait`` s) until it has failed once; later
-    examples of that kind are not waited for again. Lines about a state's age do not count
-    as the refusal's line (the pause while hypothesis draws an example can let a state age
-    beyond its timeout: the node rightly says so, but that is not why it refused).
+    Each kind of problem is waited for (``wait`` s, generous: a model text is parsed in the
+    node's child process) until it has failed once; later examples of that kind are not
+    waited for again. Lines about a state's age do not count as the refusal's line (the
+    pause while hypothesis draws an example can let a state age beyond its timeout: the
+    node rightly says so, but that is not why it refused).
     """
 
-    def __init__(self, ros: RosHarness, rosout: Rosout, wait: float = 1.5) -> None:
+    def __init__(self, ros: RosHarness, rosout: Rosout, wait: float = 10.0) -> None:
         self.ros, self.rosout, self.wait = ros, rosout, wait
         self.failures: dict[str, str] = {}
 

@@ -111,6 +111,10 @@ class TeleopRig:
         # (a depth-1 topic's newest message supersedes the ones before it).
         assert ros.spin_until(lambda: self.info.naming([f"models from topic {MODEL_TOPIC}"]),
                               60)
+        # … and matched with this publisher: one published before is superseded by the
+        # next and never seen (a CI run lost the 100 000-nested example so).
+        assert ros.spin_until(
+            lambda: self.publishers[MODEL_TOPIC].get_subscription_count() > 0, 60)
         if assistance:
             assert ros.spin_until(lambda: self.node.assistance_model is not None, 60)
             assert ros.call(ros.node("assist_starter"), Trigger,
