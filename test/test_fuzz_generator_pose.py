@@ -13,6 +13,7 @@ valid pose afterwards moves it again; its services answer.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import message_strategies as ms
 import numpy as np
@@ -48,18 +49,35 @@ def twist_values(msg: TwistStamped) -> list[float]:
     return ms.twist_values(msg)
 
 
+class PoseRig:
+    """A generator with the Cartesian DMP of the bundled reach on a PoseStamped state,
+    commanding a TwistStamped; the fuzz source's state publisher, its twists and its
+    /rosout refusals."""
+
+    def __init__(self, ros: RosHarness, state_timeout: float) -> None:
+        self.twists = Outputs(ros, TwistStamped, TWIST_TOPIC, twist_values)
+        self.log = RefusalLog(ros, Rosout(ros, "generator"))
+        self.source = ros.node("fuzz_source")
+        self.state = self.source.create_publisher(PoseStamped, STATE_TOPIC, 10)
+        self.source.create_publisher(String, "/learner/model", MODEL_QOS).publish(
+            String(data=reach_model_json()))
+        self.generator = ros.add(GeneratorNode, parameter_overrides=[
+            P("rate_hz", value=100.0), P("state_source", value="pose"),
+            P("state_topic", value=STATE_TOPIC), P("outputs", value=["twist"]),
+            P("max_velocity", value=[MAX_SPEED]), P("state_timeout", value=state_timeout)])
+
+    def check_twists(self, since: float) -> None:
+        """Every twist since ``since`` finite, its linear speed within the limit."""
+        values = self.twists.since(since)
+        if values.size:
+            assert np.isfinite(values).all(), f"a non-finite twist: {values}"
+            speeds = np.linalg.norm(values[:, :3], axis=1)
+            assert (speeds <= MAX_SPEED * (1 + 1e-9)).all(), f"speed {speeds.max()} m/s"
+
+
 def test_any_pose_state_is_survived_and_refused_as_the_contract_says(ros: RosHarness) -> None:
-    twists = Outputs(ros, TwistStamped, TWIST_TOPIC, twist_values)
-    rosout = Rosout(ros, "generator")
-    log = RefusalLog(ros, rosout)
-    source = ros.node("fuzz_source")
-    state = source.create_publisher(PoseStamped, STATE_TOPIC, 10)
-    source.create_publisher(String, "/learner/model", MODEL_QOS).publish(
-        String(data=reach_model_json()))
-    generator = ros.add(GeneratorNode, parameter_overrides=[
-        P("rate_hz", value=100.0), P("state_source", value="pose"),
-        P("state_topic", value=STATE_TOPIC), P("outputs", value=["twist"]),
-        P("max_velocity", value=[MAX_SPEED]), P("state_timeout", value=0.1)])
+    rig = PoseRig(ros, state_timeout=0.1)
+    twists, log, state, generator = rig.twists, rig.log, rig.state, rig.generator
 
     def moves() -> bool:
         since = time.monotonic()
@@ -81,11 +99,7 @@ def test_any_pose_state_is_survived_and_refused_as_the_contract_says(ros: RosHar
         pump(ros, lambda: state.publish(pose(START)), VALID_SECONDS)
         started = time.monotonic()
         pump(ros, steady_stamp_publisher(state.publish, msg), GARBAGE_SECONDS)
-        values = twists.since(started)
-        if values.size:
-            assert np.isfinite(values).all(), f"a non-finite twist: {values}"
-            speeds = np.linalg.norm(values[:, :3], axis=1)
-            assert (speeds <= MAX_SPEED * (1 + 1e-9)).all(), f"speed {speeds.max()} m/s"
+        rig.check_twists(started)
         problem = ms.pose_problem(msg)
         if problem is None:
             return
@@ -121,36 +135,24 @@ def test_any_goal_point_or_pose_is_survived_and_a_bad_one_refused_and_logged(
     the contract allows it (finite position, a unit quaternion, frame empty or base_link),
     else refused and logged; a point is always refused (it has no orientation) and logged;
     every twist stays finite and within the speed limit; a valid goal afterwards is used."""
-    twists = Outputs(ros, TwistStamped, TWIST_TOPIC, twist_values)
-    rosout = Rosout(ros, "generator")
-    log = RefusalLog(ros, rosout)
-    source = ros.node("fuzz_source")
-    state = source.create_publisher(PoseStamped, STATE_TOPIC, 10)
-    goal_pose = source.create_publisher(PoseStamped, "/generator/goal_pose", 10)
-    goal_point = source.create_publisher(PointStamped, "/generator/goal_point", 10)
-    source.create_publisher(String, "/learner/model", MODEL_QOS).publish(
-        String(data=reach_model_json()))
-    generator = ros.add(GeneratorNode, parameter_overrides=[
-        P("rate_hz", value=100.0), P("state_source", value="pose"),
-        P("state_topic", value=STATE_TOPIC), P("outputs", value=["twist"]),
-        P("max_velocity", value=[MAX_SPEED]), P("state_timeout", value=0.5)])
+    rig = PoseRig(ros, state_timeout=0.5)
+    log, state, generator, check_twists = rig.log, rig.state, rig.generator, rig.check_twists
+    goal_pose = rig.source.create_publisher(PoseStamped, "/generator/goal_pose", 10)
+    goal_point = rig.source.create_publisher(PointStamped, "/generator/goal_point", 10)
     assert ros.spin_until(lambda: generator._control is not None, 90)
 
-    def check_twists(since: float) -> None:
-        values = twists.since(since)
-        if values.size:
-            assert np.isfinite(values).all(), f"a non-finite twist: {values}"
-            speeds = np.linalg.norm(values[:, :3], axis=1)
-            assert (speeds <= MAX_SPEED * (1 + 1e-9)).all(), f"speed {speeds.max()} m/s"
+    def send(publisher: Any, msg: Any) -> tuple[float, np.ndarray]:
+        """Publish one goal among valid states; when it went out, and the goal before."""
+        started, before = time.monotonic(), np.array(generator._control.goal)
+        publisher.publish(msg)
+        pump(ros, lambda: state.publish(pose(START)), 0.2)
+        check_twists(started)
+        return started, before
 
     @settings(max_examples=15)
     @given(msg=ms.pose_stampeds(near=START[:3]))
     def feed_pose(msg: PoseStamped) -> None:
-        started = time.monotonic()
-        before = np.array(generator._control.goal)
-        goal_pose.publish(msg)
-        pump(ros, lambda: state.publish(pose(START)), 0.2)
-        check_twists(started)
+        started, before = send(goal_pose, msg)
         problem = ms.pose_problem(msg) or (
             "another frame" if msg.header.frame_id == "other" else None)
         if problem is not None:
@@ -160,11 +162,7 @@ def test_any_goal_point_or_pose_is_survived_and_a_bad_one_refused_and_logged(
     @settings(max_examples=10)
     @given(msg=point_stampeds())
     def feed_point(msg: PointStamped) -> None:
-        started = time.monotonic()
-        before = np.array(generator._control.goal)
-        goal_point.publish(msg)
-        pump(ros, lambda: state.publish(pose(START)), 0.2)
-        check_twists(started)
+        started, before = send(goal_point, msg)
         np.testing.assert_array_equal(generator._control.goal, before)
         log.check(["/generator/goal_point"], started, "a point for a pose goal", msg,
                   LINES_PER_BURST)
