@@ -16,7 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from lfd_ros.control.model_check import ModelCheckError, dry_run, model_starts
+from lfd_ros.control.model_check import (
+    ModelCheckError,
+    check_model_goal,
+    dry_run,
+    model_starts,
+)
 from lfd_ros.control.plant import ClosedLoopRun, DelayedRobot, run_closed_loop
 from lfd_ros.control.prediction import CommandHistory
 from lfd_ros.control.safety import SafetyFilter, SafetyLimits
@@ -405,6 +410,19 @@ def test_set_goal_steers_the_run_and_is_dropped_for_another_model() -> None:
     control.swap(model("planar"), control.safety)  # another model: its own goal
     assert control.runner is not same and not control.runner.started
     np.testing.assert_array_equal(control.goal, control.model.goal)
+
+
+def test_a_goal_no_robot_reaches_is_refused_even_without_workspace_bounds() -> None:
+    """Finite but huge (1e300 m: the fuzz found it; the DMP run towards it overflowed to
+    NaN every tick): refused with the coordinate, like a non-finite one."""
+    planar = model("planar")
+    free = np.full(2, np.inf)
+    goal = check_model_goal(planar, planar.goal + 0.01, -free, free)
+    np.testing.assert_array_equal(goal, planar.goal + 0.01)
+    with pytest.raises(ModelCheckError, match=r"~/goal: x = 1e\+300 is beyond 10000"):
+        check_model_goal(planar, np.array([1e300, 0.0]), -free, free, what="~/goal")
+    with pytest.raises(ModelCheckError, match="needs 2 finite values"):
+        check_model_goal(planar, np.array([np.inf, 0.0]), -free, free)
 
 
 def test_reproduce_and_dry_run_use_fresh_runners() -> None:

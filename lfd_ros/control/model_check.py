@@ -32,13 +32,19 @@ class ModelCheckError(LfdError, ValueError):
 
 def check_goal(goal: ArrayLike, names: tuple[str, ...], lower: FloatArray,
                upper: FloatArray, what: str = "goal") -> None:
-    """Raise :class:`ModelCheckError` unless ``goal`` (D,) is finite and inside
-    ``[lower, upper]`` (D,) each, ``±inf`` where a dimension is free — the workspace bounds
-    of :class:`lfd_ros.control.safety.SafetyFilter`)."""
+    """Raise :class:`ModelCheckError` unless ``goal`` (D,) is finite, within
+    :data:`PLAUSIBLE_MAGNITUDE` and inside ``[lower, upper]`` (D,) each, ``±inf`` where a
+    dimension is free — the workspace bounds of
+    :class:`lfd_ros.control.safety.SafetyFilter`)."""
     g = np.asarray(goal, dtype=np.float64)
     if g.shape != (len(names),) or not np.isfinite(g).all():
         raise ModelCheckError(f"{what} needs {len(names)} finite values "
                               f"({', '.join(names)}), got {g.tolist()}")
+    huge = np.flatnonzero(np.abs(g) > PLAUSIBLE_MAGNITUDE)
+    if huge.size:  # no robot reaches it, and a model run towards it overflows
+        i = int(huge[0])
+        raise ModelCheckError(f"{what}: {names[i]} = {g[i]:.4g} is beyond "
+                              f"{PLAUSIBLE_MAGNITUDE:g} (no robot's range)")
     outside = (g < lower) | (g > upper)
     if outside.any():
         details = ", ".join(f"{names[i]} = {g[i]:.4g} not in [{lower[i]:.4g}, {upper[i]:.4g}]"
