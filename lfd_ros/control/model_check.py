@@ -79,10 +79,9 @@ def check_model_goal(model: MotionModel, goal: ArrayLike, lower: FloatArray,
     high = np.full(n, np.inf) if task_upper is None else np.asarray(task_upper, dtype=float)
     check_goal(goal, task.names, low, high, f"{what} (a task-space point in {task.frame})")
     point = np.asarray(goal, dtype=np.float64)
-    distance = float(np.linalg.norm(point))
-    if distance > task.reach:
-        raise ModelCheckError(f"{what} {np.round(point, 4).tolist()} is {distance:.3f} m from "
-                              f"{task.frame}, beyond the arm's reach ({task.reach:.3f} m)")
+    unreachable = task.beyond_reach(point)
+    if unreachable is not None:
+        raise ModelCheckError(f"{what} {unreachable}")
     return point
 
 

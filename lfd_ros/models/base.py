@@ -74,6 +74,15 @@ class TaskSpace:
     position: Callable[[ArrayLike], FloatArray]
     reach: float
 
+    def beyond_reach(self, point: ArrayLike) -> str | None:
+        """Why ``point`` cannot be reached (None: it is within :attr:`reach`)."""
+        point = np.asarray(point, dtype=np.float64)
+        distance = float(np.linalg.norm(point))
+        if distance <= self.reach:
+            return None
+        return (f"{np.round(point, 4).tolist()} is {distance:.3f} m from {self.frame}, "
+                f"beyond the arm's reach ({self.reach:.3f} m)")
+
 
 class MotionRunner(ABC):
     """The online state of one run of a fitted :class:`MotionModel`.

@@ -417,11 +417,9 @@ class JTDSRunner(MotionRunner):
         if goal.shape != (3,) or not np.all(np.isfinite(goal)):
             raise ValueError(f"a JT-DS goal is a finite task-space point (x, y, z), got "
                              f"shape {goal.shape}")
-        chain = self.model.chain_
-        if np.linalg.norm(goal) > chain.reach:
-            raise ValueError(f"goal {np.round(goal, 4).tolist()} is {np.linalg.norm(goal):.3f} "
-                             f"m from {chain.base_link}, beyond the arm's reach "
-                             f"({chain.reach:.3f} m)")
+        unreachable = self.model.task_space.beyond_reach(goal)
+        if unreachable is not None:
+            raise ValueError(f"goal {unreachable}")
         self._target = goal.copy()
 
     @property

@@ -14,7 +14,6 @@ from lfd_ros.control.safety import SafetyFilter, SafetyLimits
 from lfd_ros.control.step import ControlSettings
 from lfd_ros.data import conversions as conv
 from lfd_ros.inbound import MAX_MODEL_BYTES, check_per_dimension
-from lfd_ros.models.jtds import TASK_NAMES
 from lfd_ros.nodes.parameters import Spec, in_range, one_of, subset_of
 
 __all__ = ["OUTPUTS", "PER_DIMENSION", "SPECS", "STATE_SOURCES", "control_settings", "limits",
@@ -146,7 +145,7 @@ def validate(values: dict[str, Any]) -> None:
     if lower and upper and len(lower) != len(upper):
         raise ValueError("workspace_lower and workspace_upper need the same length")
     for name in ("task_workspace_lower", "task_workspace_upper"):
-        check_per_dimension(name, values[name], TASK_NAMES)
+        check_per_dimension(name, values[name], conv.POINT_NAMES)  # x, y, z
     task_lower, task_upper = task_bounds(values)
     if task_lower is not None and task_upper is not None and (task_lower > task_upper).any():
         raise ValueError(f"task_workspace_lower {task_lower.tolist()} is above "
