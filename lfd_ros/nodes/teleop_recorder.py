@@ -364,8 +364,12 @@ class DemonstrationRecorder:
         written = self.wait(timeout)
         self._closing.set()
         self._spinner.join(timeout=5.0)
-        self._executor.shutdown(timeout_sec=1.0)
+        # As the harness and the executables do: the node leaves its executor before it is
+        # destroyed, and the executor goes last (destroying a node an executor may still
+        # wait on crashed rclpy once).
+        self._executor.remove_node(self.node)
         self.node.destroy_node()
+        self._executor.shutdown(timeout_sec=1.0)
         return written
 
     # ----------------------------------------------------------------- the tick's outputs
