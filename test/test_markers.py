@@ -29,8 +29,9 @@ START = [-0.13, 0.11, 0.0, 0.0, 0.0, 0.0, 1.0]  # the demo's planar start
 ARROWS_PER_AXIS = 6
 
 
-def test_field_arrows_point_along_the_field_and_skip_the_goal() -> None:
-    model = model_from_json(planar_model_json("seds"))
+@pytest.mark.parametrize("kind", ["seds", "lpvds"])
+def test_field_arrows_point_along_the_field_and_skip_the_goal(kind: str) -> None:
+    model = model_from_json(planar_model_json(kind))
     assert has_field(model) and not has_field(model_from_json(planar_model_json("dmp")))
     starts, ends = field_arrows(model, [model.goal, np.array(START[:2])], per_axis=7)
     assert starts.shape == ends.shape and 0 < len(starts) <= 49

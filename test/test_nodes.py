@@ -49,7 +49,7 @@ def arm_model_json(n_weights: int = 30) -> str:
     return model_to_json(result.model)
 
 
-#: The planar SEDS and GMR of the generator tests, fitted once (test/fixtures/README.md):
+#: The planar SEDS, GMR and LPV-DS of the generator tests, fitted once (test/fixtures/README.md):
 #: a fresh fit differs from CPU to CPU, and with it how long the field takes to the goal
 #: (the tests run it in real time; the planned path covers 30 s).
 PLANAR_FIXTURES = Path(__file__).parent / "fixtures"
@@ -57,7 +57,7 @@ PLANAR_FIXTURES = Path(__file__).parent / "fixtures"
 
 @cache
 def planar_model_json(model: str = "dmp") -> str:
-    if model in ("seds", "gmr"):
+    if model in ("seds", "gmr", "lpvds"):
         return (PLANAR_FIXTURES / f"planar_c_shape_{model}_k4.json").read_text()
     result = fit(FitConfig(bags=("bags/planar_c_shape",), topic="/stylus/point",
                            dims=("x", "y"), model=model, n_weights=30, n_components=4,
@@ -208,7 +208,8 @@ def planar_setup(ros: RosHarness, interface: str, *outputs: str) -> tuple[SimRob
 @pytest.mark.parametrize(
     ("model", "interface", "output"),
     [("dmp", "velocity", "twist"), ("dmp", "position", "pose"), ("seds", "velocity", "twist"),
-     ("seds", "position", "pose"), ("gmr", "velocity", "twist")],
+     ("seds", "position", "pose"), ("gmr", "velocity", "twist"),
+     ("lpvds", "velocity", "twist")],
 )
 def test_planar_models_drive_a_pose_robot(
     ros: RosHarness, model: str, interface: str, output: str

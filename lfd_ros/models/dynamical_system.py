@@ -204,15 +204,20 @@ def prepare_ds_data(
     )
 
 
-def safe_step(relative: FloatArray, velocity: FloatArray, dt: float) -> float:
+def safe_step(relative: FloatArray, velocity: FloatArray, dt: float,
+              metric: FloatArray | None = None) -> float:
     """Step length ``s = min(dt, −rᵀv / ‖v‖²)`` when ``rᵀv < 0``, else ``dt`` (seconds).
 
     See the module docstring: ``r + s v`` never passes the point closest to the target.
+    With ``metric`` P (D, D), symmetric positive definite, the distance is the Lyapunov
+    function ``rᵀPr`` of the model (LPV-DS's P-QLF): ``s = min(dt, −rᵀPv / vᵀPv)``
+    when ``rᵀPv < 0``, the step that minimises ``V(r + s v)``.
     """
-    vv = float(velocity.dot(velocity))
+    weighted = velocity if metric is None else metric @ velocity  # P v
+    vv = float(velocity.dot(weighted))
     if vv <= 0.0:
         return dt
-    toward = -float(relative.dot(velocity))
+    toward = -float(relative.dot(weighted))
     if toward <= 0.0:
         return dt
     return min(dt, toward / vv)
@@ -315,6 +320,12 @@ class DynamicalSystemModel(MotionModel):
         runner's)."""
         return self.target_.copy()
 
+    @property
+    def step_metric(self) -> FloatArray | None:
+        """The metric P of the safe step's distance ``rᵀPr`` (:func:`safe_step`), or None
+        for the Euclidean ``‖r‖²``; LPV-DS's P-QLF variant gives its Lyapunov matrix."""
+        return None
+
     def runner(self) -> DynamicalSystemRunner:
         """A fresh online run of this model
         (:class:`~lfd_ros.models.dynamical_system_runner.DynamicalSystemRunner`); running
@@ -371,6 +382,7 @@ class DynamicalSystemModel(MotionModel):
         radius = self.goal_tolerance_ if tolerance is None else float(tolerance)
         n_max = max(1, math.ceil(limit / step))
         goal = self.target_
+        metric = self.step_metric
         positions = [x]
         velocities = []
         times = [0.0]
@@ -380,7 +392,7 @@ class DynamicalSystemModel(MotionModel):
             if float(np.linalg.norm(relative)) <= radius:
                 velocities.append(v)
                 break
-            s = safe_step(relative, v, step)
+            s = safe_step(relative, v, step, metric)
             velocities.append(v * (s / step))
             x = x + s * v
             positions.append(x)

@@ -44,12 +44,13 @@ class DynamicalSystemRunner(MotionRunner):
         ``goal_time_constant`` are read once, here).
     """
 
-    __slots__ = ("_attractor", "_field", "_goal", "_running", "_time_constant",
+    __slots__ = ("_attractor", "_field", "_goal", "_metric", "_running", "_time_constant",
                  "_tolerance", "model")
 
     def __init__(self, model: DynamicalSystemModel) -> None:
         self.model = model
         self._field = model._field  # f(r) at one point, r = x − a
+        self._metric = model.step_metric  # the safe step's distance (None: Euclidean)
         self._tolerance = model.goal_tolerance_
         self._time_constant = model.goal_time_constant
         self._goal = model.target_.copy()
@@ -124,7 +125,7 @@ class DynamicalSystemRunner(MotionRunner):
                 self._attractor = goal + lag
         relative = x - self._attractor
         velocity = self._field(relative)
-        s = safe_step(relative, velocity, dt)
+        s = safe_step(relative, velocity, dt, self._metric)
         position = x + s * velocity
         error = position - goal
         done = float(error.dot(error)) <= tolerance * tolerance

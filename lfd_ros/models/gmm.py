@@ -188,8 +188,12 @@ class GaussianMixture:
         labels = dbscan(z, eps, min_samples)
         return _resolve_clusters(z, labels, self.n_components, rng)
 
-    def fit(self, x: ArrayLike) -> GaussianMixture:
+    def fit(self, x: ArrayLike, labels: ArrayLike | None = None) -> GaussianMixture:
         """Fit to samples ``x`` of shape (N, D); returns ``self``.
+
+        ``labels`` (N,), integers 0 … K − 1 each used at least once, replace the initial
+        clustering (``init``) when given: EM starts from their M-step (LPV-DS starts EM on
+        positions from a clustering of positions and velocity directions).
 
         Warns
         -----
@@ -205,7 +209,10 @@ class GaussianMixture:
         data = self._check(x)
         rng = np.random.default_rng(self.random_state)
         n = data.shape[0]
-        labels = self._initial_labels(data, rng)
+        if labels is None:
+            labels = self._initial_labels(data, rng)
+        else:
+            labels = _check_labels(labels, n)
         k = int(labels.max()) + 1
         variance = float(np.mean(np.var(data, axis=0)))
         epsilon = self.reg_covar * (variance if variance > 0 else 1.0)
@@ -304,6 +311,16 @@ class GaussianMixture:
         n, d = data.shape
         p = n_gmm_parameters(self.n_components_, d)
         return float(-2.0 * np.sum(self.score_samples(data)) + p * np.log(n))
+
+
+def _check_labels(labels: ArrayLike, n: int) -> np.ndarray:
+    given = np.asarray(labels)
+    if given.shape != (n,) or not np.issubdtype(given.dtype, np.integer):
+        raise ValueError(f"labels must be {n} integers, got shape {given.shape} of "
+                         f"{given.dtype}")
+    if given.min(initial=0) < 0 or np.unique(given).size != int(given.max(initial=-1)) + 1:
+        raise ValueError("labels must use every integer 0 … K − 1")
+    return given.astype(np.intp)
 
 
 def _resolve_clusters(

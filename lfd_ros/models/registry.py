@@ -734,3 +734,59 @@ register(ModelType(
     preprocessing=(("normalize_time", False), ("trim_threshold", None)),
     evaluate=_evaluate_assistance,
 ))
+
+
+def _fit_lpvds(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """LPV-DS. Details: the mixture's K (found by the sampler, or chosen), P's condition
+    number and the certificate."""
+    import numpy as np
+
+    details: dict[str, Any] = {}
+    automatic = hyperparameters["n_components"] == AUTO
+    if automatic and hyperparameters["mixture"] == "em":
+        from lfd_ros.models.reproduction_selection import select_by_reproduction
+
+        def build(k: int) -> MotionModel:
+            return model_type.new_model({**hyperparameters, "n_components": k},
+                                        random_state)
+
+        model, _ = select_by_reproduction(demonstrations, LPVDS_CANDIDATES, build)
+        details["n_components_selected"] = model.n_components_  # type: ignore[attr-defined]
+    else:
+        if automatic:  # the sampler finds K; the class's default is not used
+            hyperparameters = {**hyperparameters, "n_components": 1}
+        model, _ = fit_with_constructor(model_type, hyperparameters, demonstrations,
+                                        random_state)
+        if hyperparameters["mixture"] == "pc_gmm":
+            details["n_components_found"] = model.n_components_  # type: ignore[attr-defined]
+    certificate = model.certificate_  # type: ignore[attr-defined]
+    details["certificate_max_eigenvalue"] = float(np.max(certificate))
+    details["certified"] = bool(np.max(certificate) < 0)
+    details["lyapunov_condition"] = round(float(np.linalg.cond(
+        model.lyapunov_matrix_)), 3)  # type: ignore[attr-defined]
+    return model, details
+
+
+#: Candidate K of LPV-DS's automatic choice with the ``em`` mixture.
+LPVDS_CANDIDATES = tuple(range(2, 17, 2))
+
+register(ModelType(
+    name="lpvds",
+    class_path="lfd_ros.models.lpvds:LPVDS",
+    description="stable LPV dynamical system x' = Σ γ_k(x) A_k (x − x*) (LPV-DS)",
+    hyperparameters=(
+        dataclasses.replace(
+            _GAUSSIANS, automatic="pc_gmm: the sampler's K; em: held-out reproduction"),
+        Hyperparameter("mixture", "position mixture (pc_gmm finds K itself and ignores "
+                       "n_components)"),
+        Hyperparameter("lyapunov", "Lyapunov function of the stability constraint (p_qlf: "
+                       "xᵀPx with P learned; qlf: ‖x‖²)"),
+    ),
+    fitter=_fit_lpvds,
+    common_target=True,
+))

@@ -43,7 +43,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-__all__ = ["SynergyFit", "fit_synergies", "project_psd", "triangle_basis"]
+from lfd_ros.models.psd_triangle import svec_identity, triangle_basis
+
+__all__ = ["SynergyFit", "fit_synergies", "project_psd"]
 
 FloatArray = NDArray[np.float64]
 
@@ -114,20 +116,6 @@ class _Quadratic:
         return 0.5 * (hessian + hessian.T), linear, basis
 
 
-def triangle_basis(d: int) -> FloatArray:
-    """Q (d², d(d+1)/2) with vec(A) = Q svec(A) for a symmetric A (d, d): svec lists the
-    upper triangle column by column, (0,0), (0,1), (1,1), (0,2) …, the off-diagonal
-    entries times √2 (so ⟨A, B⟩ = svec(A)·svec(B); Clarabel's PSD-triangle order)."""
-    pairs = [(i, j) for j in range(d) for i in range(j + 1)]
-    basis = np.zeros((d * d, len(pairs)))
-    for column, (i, j) in enumerate(pairs):
-        if i == j:
-            basis[i * d + i, column] = 1.0
-        else:
-            basis[i * d + j, column] = basis[j * d + i, column] = 1.0 / np.sqrt(2.0)
-    return basis
-
-
 def fit_synergies(theta: FloatArray, u: FloatArray, velocity: FloatArray, epsilon: float,
                   tol: float = 1e-10, max_iter: int = 200, ridge: float = 1e-6
                   ) -> SynergyFit:
@@ -164,7 +152,7 @@ def fit_synergies(theta: FloatArray, u: FloatArray, velocity: FloatArray, epsilo
     m = basis.shape[1]
     rho = float(ridge) * float(np.trace(hessian)) / len(hessian)
     hessian = hessian + 2.0 * rho * np.eye(len(hessian))
-    identity = np.array([1.0 if i == j else 0.0 for j in range(d) for i in range(j + 1)])
+    identity = svec_identity(d)
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.max_iter = int(max_iter)
