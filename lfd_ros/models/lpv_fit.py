@@ -56,7 +56,8 @@ from scipy import sparse
 
 from lfd_ros.models.psd_triangle import svec, svec_identity, triangle_size
 
-__all__ = ["LinearSystems", "fit_linear_systems", "fit_lyapunov_matrix", "lyapunov_certificate"]
+__all__ = ["LinearSystems", "LinearSystemsProgram", "fit_linear_systems", "fit_lyapunov_matrix",
+           "lyapunov_certificate", "refine_lyapunov_matrix"]
 
 FloatArray = NDArray[np.float64]
 
@@ -97,6 +98,104 @@ def _lyapunov_operator(lyapunov: FloatArray) -> FloatArray:
     return svec(images).T
 
 
+class LinearSystemsProgram:
+    """The first program of the module docstring, its data reduced once (the sufficient
+    statistics and the Hessian), so that :meth:`solve` for another P costs one conic solve.
+
+    Parameters
+    ----------
+    posteriors : ndarray, shape (N, K)
+        γ_k(x_n), rows summing to 1.
+    positions, velocities : ndarray, shape (N, d)
+        x_n relative to the target and ẋ_n.
+    weights : ndarray, shape (N,), optional
+        w_n of a weighted error ``Σ w_n ‖ẋ_n − f(x_n)‖²`` (normalised to mean 1).
+    ridge : float
+        ρ relative to the Hessian's mean diagonal (0: none).
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not agree, or non-finite data.
+    """
+
+    def __init__(self, posteriors: FloatArray, positions: FloatArray, velocities: FloatArray,
+                 *, weights: FloatArray | None = None, ridge: float = 1e-6) -> None:
+        gamma = np.asarray(posteriors, dtype=np.float64)
+        x = np.asarray(positions, dtype=np.float64)
+        v = np.asarray(velocities, dtype=np.float64)
+        n, d = x.shape
+        if v.shape != (n, d) or gamma.ndim != 2 or gamma.shape[0] != n:
+            raise ValueError(f"posteriors (N, K), positions and velocities (N, d) must "
+                             f"agree, got {gamma.shape}, {x.shape}, {v.shape}")
+        if not (np.isfinite(gamma).all() and np.isfinite(x).all() and np.isfinite(v).all()):
+            raise ValueError("posteriors, positions and velocities must be finite")
+        k = gamma.shape[1]
+        if weights is not None:  # w_n ‖ẋ_n − f(x_n)‖²: each sample's terms times √w_n
+            root = np.sqrt(np.asarray(weights, dtype=np.float64) / np.mean(weights))[:, None]
+            gamma, v = gamma * root, v * root
+        weighted = np.ascontiguousarray(
+            (gamma[:, :, None] * x[:, None, :]).reshape(n, k * d))  # γ_nk x_n
+        self._second = (weighted.T @ weighted / n).reshape(k, d, k, d)  # M_kl[b,c]
+        self._first = (gamma.T @ (v[:, :, None] * x[:, None, :]).reshape(n, d * d)
+                       ).reshape(k, d, d) / n  # C_k
+        self._constant = float(np.sum(v * v)) / n
+        # ½ θᵀHθ, θ = [vec A_1; …] row-major: H[(k,a,b),(l,a',c)] = 2 δ_aa' M_kl[b,c]
+        hessian = 2.0 * np.einsum("ae,kblc->kablec", np.eye(d), self._second).reshape(
+            k * d * d, -1)
+        rho = float(ridge) * float(np.trace(hessian)) / len(hessian)
+        hessian = hessian + 2.0 * rho * np.eye(len(hessian))
+        self._hessian = sparse.csc_matrix(np.triu(hessian))
+        self._linear = -2.0 * self._first.reshape(-1)
+        self.shape = (k, d)
+
+    def error(self, matrices: FloatArray) -> float:
+        """Mean squared velocity error of ``matrices`` (K, d, d), without the ridge."""
+        value = self._constant - 2.0 * float(np.sum(matrices * self._first)) + float(
+            np.einsum("kab,kblc,lac->", matrices, self._second, matrices, optimize=True))
+        return max(value, 0.0)
+
+    def solve(self, lyapunov: FloatArray, epsilon: float, *, tol: float = 1e-9,
+              max_iter: int = 200) -> LinearSystems:
+        """The A_k under ``A_kᵀP + PA_k ≼ −εI`` for P = ``lyapunov`` (d, d), symmetric
+        positive definite (the identity for the QLF variant), ε > 0.
+
+        Returns
+        -------
+        LinearSystems
+            ``converged``: the solver reported the program solved (to its tolerances, or
+            almost). Where the solver's tolerance leaves a constraint a hair violated, the
+            A_k are shifted by −(violation)/(2 λ_min(P)) I so that the certificate holds
+            exactly.
+
+        Raises
+        ------
+        ValueError
+            A solver failure (degenerate data).
+        """
+        k, d = self.shape
+        lyap = np.asarray(lyapunov, dtype=np.float64)
+        operator = _lyapunov_operator(lyap)
+        # svec(−εI) − svec(A_kᵀP + PA_k) ∈ PSD-triangle cone: Clarabel's b − Gθ ∈ cone.
+        constraint = sparse.block_diag([operator] * k, format="csc")
+        offset = np.tile(-float(epsilon) * svec_identity(d), k)
+        solution = clarabel.DefaultSolver(
+            self._hessian, self._linear, constraint, offset,
+            [clarabel.PSDTriangleConeT(d)] * k, _settings(tol, max_iter)).solve()
+        status = str(solution.status)
+        matrices = np.asarray(solution.x, dtype=np.float64)
+        if len(matrices) != k * d * d or not np.isfinite(matrices).all():
+            raise ValueError(f"the LPV-DS fit failed ({status}): the data are degenerate")
+        matrices = matrices.reshape(k, d, d)
+        excess = lyapunov_certificate(matrices, lyap) + float(epsilon)
+        if (excess > 0).any():
+            shift = np.maximum(excess, 0.0) / (2.0 * float(np.linalg.eigvalsh(lyap)[0]))
+            matrices = matrices - shift[:, None, None] * np.eye(d)
+        converged = status in ("Solved", "AlmostSolved")
+        return LinearSystems(matrices, self.error(matrices), int(solution.iterations),
+                             converged)
+
+
 def fit_linear_systems(
     posteriors: FloatArray,
     positions: FloatArray,
@@ -109,79 +208,61 @@ def fit_linear_systems(
     tol: float = 1e-9,
     max_iter: int = 200,
 ) -> LinearSystems:
-    """Solve the first program of the module docstring.
+    """Solve the first program of the module docstring once
+    (:class:`LinearSystemsProgram` and its :meth:`~LinearSystemsProgram.solve`)."""
+    program = LinearSystemsProgram(posteriors, positions, velocities, weights=weights,
+                                   ridge=ridge)
+    return program.solve(lyapunov, epsilon, tol=tol, max_iter=max_iter)
 
-    Parameters
-    ----------
-    posteriors : ndarray, shape (N, K)
-        γ_k(x_n), rows summing to 1.
-    positions, velocities : ndarray, shape (N, d)
-        x_n relative to the target and ẋ_n.
-    lyapunov : ndarray, shape (d, d)
-        P, symmetric positive definite (the identity for the QLF variant).
-    epsilon : float
-        ε > 0 of the constraint.
-    ridge : float
-        ρ relative to the Hessian's mean diagonal (0: none).
-    tol, max_iter
-        The interior-point method's duality-gap tolerance and iteration limit.
 
-    Returns
-    -------
-    LinearSystems
-        ``converged``: the solver reported the program solved (to its tolerances, or
-        almost). Where the solver's tolerance leaves a constraint a hair violated, the
-        A_k are shifted by −(violation)/(2 λ_min(P)) I so that the certificate holds
-        exactly.
+def refine_lyapunov_matrix(program: LinearSystemsProgram, start: FloatArray, epsilon: float,
+                           *, max_evaluations: int = 60, max_condition: float = 100.0
+                           ) -> FloatArray:
+    """P that lowers the constrained fit's own error, from ``start`` (d, d).
 
-    Raises
-    ------
-    ValueError
-        Shapes that do not agree, non-finite data, or a solver failure (degenerate data).
+    The error of the A_k that :meth:`LinearSystemsProgram.solve` returns for a P is not
+    convex in P, but P has only d(d+1)/2 − 1 free coordinates (its scale does not matter):
+    a derivative-free search (Nelder–Mead) over the log-Cholesky factor of P, its first
+    diagonal entry fixed, each evaluation one conic solve, ``max_evaluations`` at most.
+    Ps with a condition number above ``max_condition`` are not taken. Returns the best P
+    seen (``start`` when nothing was better), scaled to smallest eigenvalue 1.
     """
-    gamma = np.asarray(posteriors, dtype=np.float64)
-    x = np.asarray(positions, dtype=np.float64)
-    v = np.asarray(velocities, dtype=np.float64)
-    n, d = x.shape
-    if v.shape != (n, d) or gamma.ndim != 2 or gamma.shape[0] != n:
-        raise ValueError(f"posteriors (N, K), positions and velocities (N, d) must agree, "
-                         f"got {gamma.shape}, {x.shape}, {v.shape}")
-    if not (np.isfinite(gamma).all() and np.isfinite(x).all() and np.isfinite(v).all()):
-        raise ValueError("posteriors, positions and velocities must be finite")
-    k = gamma.shape[1]
-    if weights is not None:  # w_n ‖ẋ_n − f(x_n)‖²: each sample's terms times √w_n
-        root = np.sqrt(np.asarray(weights, dtype=np.float64) / np.mean(weights))[:, None]
-        gamma, v = gamma * root, v * root
-    weighted = (gamma[:, :, None] * x[:, None, :]).reshape(n, k * d)  # γ_nk x_n
-    second = (weighted.T @ weighted / n).reshape(k, d, k, d)  # M_kl[b, c] at [k, b, l, c]
-    first = np.einsum("nk,na,nb->kab", gamma, v, x, optimize=True) / n  # C_k
-    constant = float(np.sum(v * v)) / n
-    # ½ θᵀHθ with θ = [vec A_1; …], vec row-major: H[(k,a,b),(l,a',c)] = 2 δ_aa' M_kl[b,c]
-    hessian = 2.0 * np.einsum("ae,kblc->kablec", np.eye(d), second).reshape(k * d * d, -1)
-    rho = float(ridge) * float(np.trace(hessian)) / len(hessian)
-    hessian = hessian + 2.0 * rho * np.eye(len(hessian))
-    linear = -2.0 * first.reshape(-1)
-    operator = _lyapunov_operator(np.asarray(lyapunov, dtype=np.float64))
-    # svec(−εI) − svec(A_kᵀP + PA_k) ∈ PSD-triangle cone: Clarabel's b − Gθ ∈ cone.
-    constraint = sparse.block_diag([operator] * k, format="csc")
-    offset = np.tile(-float(epsilon) * svec_identity(d), k)
-    solver = clarabel.DefaultSolver(
-        sparse.csc_matrix(np.triu(hessian)), linear, constraint, offset,
-        [clarabel.PSDTriangleConeT(d)] * k, _settings(tol, max_iter))
-    solution = solver.solve()
-    status = str(solution.status)
-    matrices = np.asarray(solution.x, dtype=np.float64).reshape(k, d, d)
-    if not np.isfinite(matrices).all() or len(solution.x) != k * d * d:
-        raise ValueError(f"the LPV-DS fit failed ({status}): the data are degenerate")
-    lyap = np.asarray(lyapunov, dtype=np.float64)
-    excess = lyapunov_certificate(matrices, lyap) + float(epsilon)
-    if (excess > 0).any():
-        shift = np.maximum(excess, 0.0) / (2.0 * float(np.linalg.eigvalsh(lyap)[0]))
-        matrices = matrices - shift[:, None, None] * np.eye(d)
-    value = constant - 2.0 * float(np.sum(matrices * first)) + float(np.einsum(
-        "kab,kblc,lac->", matrices, second, matrices, optimize=True))
-    converged = status in ("Solved", "AlmostSolved")
-    return LinearSystems(matrices, max(value, 0.0), int(solution.iterations), converged)
+    from scipy.optimize import minimize
+
+    d = start.shape[0]
+    lower = np.tril_indices(d)
+    free = np.array([(i, j) != (0, 0) for i, j in zip(*lower)])
+    diagonal = (lower[0] == lower[1])[free]
+    factor = np.linalg.cholesky(start / start[0, 0])
+
+    def unpack(z: FloatArray) -> FloatArray:
+        values = np.zeros(len(free))
+        values[free] = np.where(diagonal, np.exp(z), z)
+        values[~free] = 1.0
+        matrix = np.zeros((d, d))
+        matrix[lower] = values
+        lyap = matrix @ matrix.T
+        return lyap / float(np.linalg.eigvalsh(lyap)[0])
+
+    start_z = factor[lower][free]
+    start_z = np.where(diagonal, np.log(np.abs(start_z) + 1e-300), start_z)
+    best = {"error": program.solve(start, epsilon, tol=1e-7).objective, "lyap": start}
+
+    def error(z: FloatArray) -> float:
+        lyap = unpack(z)
+        if not np.isfinite(lyap).all() or np.linalg.cond(lyap) > max_condition:
+            return 2.0 * best["error"] + 1.0  # outside the allowed set
+        value = program.solve(lyap, epsilon, tol=1e-7).objective
+        if value < best["error"]:
+            best.update(error=value, lyap=lyap)
+        return value
+
+    if len(start_z) and max_evaluations > 1:
+        minimize(error, start_z, method="Nelder-Mead",
+                 options={"maxfev": int(max_evaluations) - 1, "xatol": 1e-3,
+                          "fatol": 1e-9 * max(best["error"], 1e-300)})
+    lyap = np.asarray(best["lyap"], dtype=np.float64)
+    return lyap / float(np.linalg.eigvalsh(lyap)[0])
 
 
 def fit_lyapunov_matrix(

@@ -52,7 +52,12 @@ from lfd_ros.models.clustering import kmeans
 from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
 from lfd_ros.models.gmm import GaussianMixture, PointResponsibilities
 from lfd_ros.models.gmr import _check_k, _load_header, check_mixture, fit_stride
-from lfd_ros.models.lpv_fit import fit_linear_systems, fit_lyapunov_matrix, lyapunov_certificate
+from lfd_ros.models.lpv_fit import (
+    LinearSystemsProgram,
+    fit_lyapunov_matrix,
+    lyapunov_certificate,
+    refine_lyapunov_matrix,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -94,6 +99,10 @@ class LPVDS(DynamicalSystemModel):
         The Lyapunov function of the constraint: ``xᵀPx`` with P learned, or ``‖x‖²``.
     stability_margin : float
         ε > 0 in scaled units: ``A_kᵀP + PA_k ≼ −εI``.
+    lyapunov_search : int
+        P-QLF: conic solves the search for P may spend lowering the fit's own error
+        (:func:`~lfd_ros.models.lpv_fit.refine_lyapunov_matrix`), from the P of the convex
+        program on the demonstrations; 0 keeps that P.
     concentration : float
         α of the ``"pc_gmm"`` process (larger: more clusters).
     reg_covar : float
@@ -139,6 +148,7 @@ class LPVDS(DynamicalSystemModel):
         mixture: MixtureMethod = "pc_gmm",
         lyapunov: LyapunovKind = "p_qlf",
         stability_margin: float = 0.01,
+        lyapunov_search: int = 60,
         concentration: float = 1.0,
         reg_covar: float = 1e-6,
         random_state: int | None = 0,
@@ -153,6 +163,7 @@ class LPVDS(DynamicalSystemModel):
         self.mixture = mixture
         self.lyapunov = lyapunov
         self.stability_margin = stability_margin
+        self.lyapunov_search = lyapunov_search
         self.concentration = concentration
         self.reg_covar = reg_covar
         self.random_state = random_state
@@ -175,9 +186,10 @@ class LPVDS(DynamicalSystemModel):
                     or (value == 0 and name != "reg_covar"):
                 relation = ">= 0" if name == "reg_covar" else "> 0"
                 raise ValueError(f"{name} must be a finite number {relation}, got {value!r}")
-        value = self.em_max_iter
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ValueError(f"em_max_iter must be an integer >= 0, got {value!r}")
+        for name in ("em_max_iter", "lyapunov_search"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
         self._check_time_constant()
 
     # -- fitting -------------------------------------------------------------------------
@@ -213,8 +225,9 @@ class LPVDS(DynamicalSystemModel):
         priors, means, covariances = self._position_mixture(xs, vs)
         posteriors = GaussianMixture.from_parameters(priors, means, covariances) \
             .predict_proba(xs)
-        lyap = self._lyapunov_matrix(posteriors, xs, vs)
-        systems = fit_linear_systems(posteriors, xs, vs, lyap, float(self.stability_margin))
+        program = LinearSystemsProgram(posteriors, xs, vs)
+        lyap = self._lyapunov_matrix(program, xs, vs)
+        systems = program.solve(lyap, float(self.stability_margin))
         if not systems.converged:
             warnings.warn("LPV-DS: the conic solver stopped before its tolerance; the "
                           "model is certified but may fit less well than it could",
@@ -226,12 +239,18 @@ class LPVDS(DynamicalSystemModel):
         self._set_systems(priors, means * sx, covariances * sx * sx,
                           systems.matrices * (sv / sx), lyap)
 
-    def _lyapunov_matrix(self, posteriors: FloatArray, xs: FloatArray, vs: FloatArray
-                         ) -> FloatArray:
-        """P of the constraint, from scaled samples: the identity for QLF."""
+    def _lyapunov_matrix(self, program: LinearSystemsProgram, xs: FloatArray,
+                         vs: FloatArray) -> FloatArray:
+        """P of the constraint, from scaled samples: the identity for QLF; for P-QLF the
+        convex program's P on the demonstrations, refined by ``lyapunov_search``
+        evaluations of the constrained fit's error."""
         if self.lyapunov == "qlf":
             return np.eye(xs.shape[1])
-        return fit_lyapunov_matrix(xs, vs)
+        start = fit_lyapunov_matrix(xs, vs)
+        if not self.lyapunov_search:
+            return start
+        return refine_lyapunov_matrix(program, start, float(self.stability_margin),
+                                      max_evaluations=int(self.lyapunov_search))
 
     def _position_mixture(self, xs: FloatArray, vs: FloatArray
                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
