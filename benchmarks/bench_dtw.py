@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lfd_ros.data.example_bags import EXAMPLES  # noqa: E402
-from lfd_ros.evaluation.metrics import dtw_distance, fastdtw_distance  # noqa: E402
+from lfd_ros.metrics import dtw_distance, fastdtw_distance  # noqa: E402
 from lfd_ros.models.dmp import DMP  # noqa: E402
 
 try:

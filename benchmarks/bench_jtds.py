@@ -270,7 +270,7 @@ def main() -> None:
               {"n_components": 0, "synergy_epsilon": float(e)})
              for e in args.epsilons.split(",") if e.strip()]
     runs += [("SEDS, K=5 (default)", "seds", {}),
-             ("SEDS, K auto (BIC)", "seds", {"n_components": 0}),
+             ("SEDS, K auto (BIC)", "seds", {"n_components": 0, "k_selection": "bic"}),
              ("SEDS, K=1", "seds", {"n_components": 1}),
              ("DMP, 50 (default)", "dmp", {}),
              ("DMP, auto (DTW)", "dmp", {"n_weights": 0})]

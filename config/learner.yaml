@@ -13,10 +13,11 @@ learner:
     marker_topic: ""         # std_msgs/Bool start/stop topic for split: marker
     reference_topic: /teleop_mapping/reference  # the reference the slave was pulled to (the mapped master)
     force_topic: /teleop_mapping/slave_force    # the coupling force on the slave, in the state's order
-    model_type: dmp          # dmp | cartesian_dmp | seds | gmr | jtds | assistance
+    model_type: dmp          # dmp | cartesian_dmp | seds | gmr | jtds | assistance | lpvds
     n_weights: 50            # basis functions per dimension [dmp, cartesian_dmp]; 0 = automatic for dmp: DTW elbow
     phase_stop_gain: 100.0   # phase stopping gain α_e while the robot lags, 1/unit² (0 = off) [dmp, cartesian_dmp]
-    n_components: 5          # Gaussians K [seds, gmr, jtds, assistance]; 0 = automatic for seds: BIC of the EM mixture; 0 = automatic for jtds: held-out reproduction, 3-fold over demonstrations
+    n_components: 5          # Gaussians K [seds, gmr, jtds, assistance, lpvds]; 0 = automatic for seds: by k_selection (held-out reproduction, or BIC); 0 = automatic for gmr: by k_selection (held-out reproduction, or BIC); 0 = automatic for jtds: held-out reproduction, 3-fold over demonstrations; 0 = automatic for lpvds: pc_gmm: the sampler's K; em: held-out reproduction
+    k_selection: reproduction  # how n_components 0 chooses K (the DTW of held-out demonstrations' reproductions, or the BIC of the EM mixture): reproduction | bic [seds, gmr]
     objective: mse           # fit objective: mse | likelihood [seds]
     robot: panda             # bundled robot (panda, iiwa14), a URDF file, or robot_description (the learner: the URDF on its robot_description_topic) [jtds]
     base_link: ""            # URDF link the chain starts at ("" = the bundled robot's base) [jtds]
@@ -29,6 +30,8 @@ learner:
     goal_tolerance: 0.005    # a run is done within this distance of its task-space target, m [jtds]
     n_phase_nodes: 21        # phase nodes of the stiffness and damping [assistance]
     phase_bandwidth: 0.05    # width of each phase node's window, in phase [assistance]
+    mixture: pc_gmm          # position mixture (pc_gmm finds K itself and ignores n_components): pc_gmm | em [lpvds]
+    lyapunov: p_qlf          # Lyapunov function of the stability constraint (p_qlf: xᵀPx with P learned; qlf: ‖x‖²): p_qlf | qlf [lpvds]
     resample_hz: 100.0       # 0 = keep the recorded rate
     smooth_window_s: 0.1     # Savitzky-Golay window (0 = no smoothing)
     trim_threshold: 0.01     # trim still start/end below this speed (0 = keep)

@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.data.synthetic import planar_shape
 from lfd_ros.errors import DemonstrationError
-from lfd_ros.evaluation.metrics import dtw_distance
 from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.metrics import dtw_distance
 from lfd_ros.models import dmp as dmp_module
 from lfd_ros.models.bases import PhaseBasis
 from lfd_ros.models.dmp import DMP

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 from pathlib import Path
@@ -116,6 +118,80 @@ def test_seds_sweep_over_k_and_both_initialisations(tmp_path: Path,
     assert (tmp_path / "vector_field_worst.png").exists()
     out = capsys.readouterr().out
     assert "n_components=3 init=dbscan" in out and "automatic choice: none" in out
+
+
+def test_lpvds_sweep_fits_the_em_mixture_at_each_k_and_every_fit_is_certified(
+        tmp_path: Path) -> None:
+    code = main(["evaluate", "lpvds", str(bundled_bags_dir() / "planar_c_shape"), *PLANAR,
+                 "--k", "2:4", "--jobs", "1", "-o", str(tmp_path)])
+    assert code == 0
+    _, rows, document = read_outputs(tmp_path)
+    assert len(rows) == 3 * 7
+    assert {r["n_components"] for r in document["rows"]} == {2, 3, 4}
+    for row in document["rows"]:
+        assert row["error"] == ""
+        assert row["certified"] is True and row["certificate_max_eigenvalue"] < 0
+        assert math.isfinite(row["velocity_rmse"]) and math.isfinite(row["edot"])
+    automatic = document["automatic"]
+    assert automatic["error"] == "" and automatic["value"] in range(2, 17)
+    assert "held-out reproduction" in automatic["rule"]
+
+
+@pytest.fixture(scope="module")
+def seds_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """``lfd evaluate seds`` on the C shape over its default K = 1 … 12 (k-means), with the
+    automatic choices: the output folder and what it printed."""
+    output = tmp_path_factory.mktemp("evaluate_seds")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["evaluate", "seds", str(bundled_bags_dir() / "planar_c_shape"), *PLANAR,
+                     "--k", "1:12", "--init", "kmeans", "--jobs", "2", "-q",
+                     "-o", str(output)])
+    assert code == 0
+    return output, printed.getvalue()
+
+
+def _mean_dtw_by_k(document: dict[str, Any]) -> dict[int, float]:
+    return {k: float(np.mean([r["dtw"] for r in document["rows"]
+                              if r["n_components"] == k and not r["error"]]))
+            for k in document["values"]}
+
+
+def test_seds_automatic_k_lands_near_the_sweeps_lowest_dtw(
+        seds_sweep: tuple[Path, str]) -> None:
+    _, _, document = read_outputs(seds_sweep[0])
+    choices = document["automatic_choices"]
+    # n_components = 0 of lfd fit (k_selection: reproduction, the default) is the choice
+    assert document["automatic"] == choices["reproduction"]
+    assert choices["reproduction"]["error"] == ""
+    chosen = choices["reproduction"]["value"]
+    dtw = _mean_dtw_by_k(document)
+    assert dtw[chosen] <= 1.10 * min(dtw.values()), (chosen, dtw)
+
+
+def test_seds_sweep_marks_the_k_of_both_criteria(seds_sweep: tuple[Path, str]) -> None:
+    output, printed = seds_sweep
+    _, _, document = read_outputs(output)
+    choices = document["automatic_choices"]
+    assert list(choices) == ["reproduction", "bic"]
+    assert "held-out reproduction" in choices["reproduction"]["rule"]
+    assert "BIC of the EM mixture" in choices["bic"]["rule"]
+    by_bic = choices["bic"]["value"]
+    assert isinstance(by_bic, int) and 3 <= by_bic <= 12 and choices["bic"]["error"] == ""
+    dtw = _mean_dtw_by_k(document)
+    lines = printed.splitlines()
+    assert "K chosen by" in lines[1]
+    for criterion, choice in choices.items():
+        row = next(line for line in lines
+                   if line.startswith(f"n_components={choice['value']} init=kmeans "))
+        assert criterion in row, row  # the mark (no setting's label names a criterion)
+        footer = next(line for line in lines if f"k_selection={criterion}:" in line)
+        assert footer.startswith("automatic choice (n_components = 0, ")
+        assert f"): {choice['value']}; its mean DTW here {dtw[choice['value']]:.4g} m" in footer
+    unmarked = [line for line in lines if line.startswith("n_components=")
+                and not any(f"n_components={c['value']} " in line for c in choices.values())]
+    assert unmarked and not any("reproduction" in line or "bic" in line for line in unmarked)
+    assert (output / "dtw_vs_k.png").stat().st_size > 0
 
 
 def test_a_failing_setting_is_recorded_and_the_sweep_goes_on(

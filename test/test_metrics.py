@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfd_ros.evaluation.metrics import dtw_distance, fastdtw_distance, rmse
+from lfd_ros.metrics import dtw_distance, fastdtw_distance, rmse
 
 
 def brute_force_dtw(a: np.ndarray, b: np.ndarray) -> float:
@@ -56,7 +56,7 @@ def test_rmse_and_bad_input() -> None:
 
 def test_dtw_of_long_trajectories_and_demonstrations() -> None:
     from lfd_ros.data.demonstration import Demonstration
-    from lfd_ros.evaluation.metrics import dtw
+    from lfd_ros.metrics import dtw
 
     rng = np.random.default_rng(7)
     a, b = rng.normal(size=(70, 2)), rng.normal(size=(55, 2))
@@ -66,16 +66,16 @@ def test_dtw_of_long_trajectories_and_demonstrations() -> None:
     demo = Demonstration(t, np.column_stack([t, t**2]))
     assert dtw_distance(demo, demo.positions) == 0.0
     # the cost matrix is processed in blocks of rows: compare with a one-block reference
-    from lfd_ros.evaluation import metrics
+    from lfd_ros.metrics import time_warping
 
     x = demo.positions[::3] + 0.01
     blocked = dtw_distance(x, demo)
-    saved = metrics._BLOCK_CELLS
-    metrics._BLOCK_CELLS = 10**9
+    saved = time_warping._BLOCK_CELLS
+    time_warping._BLOCK_CELLS = 10**9
     try:
         assert blocked == pytest.approx(dtw_distance(x, demo), rel=1e-12)
     finally:
-        metrics._BLOCK_CELLS = saved
+        time_warping._BLOCK_CELLS = saved
     assert blocked > 0.0
 
 
@@ -113,7 +113,7 @@ def coarse_dilated_fastdtw(x: np.ndarray, y: np.ndarray, radius: int) -> float:
     projecting it (the fastdtw package's behaviour as observed on its outputs), with
     lfd_ros' own coarsening and windowed DTW; only for powers of two lengths (no odd
     sample)."""
-    from lfd_ros.evaluation import metrics
+    from lfd_ros.metrics import time_warping
 
     n, m = len(x), len(y)
     if n <= radius + 2 or m <= radius + 2:
@@ -122,15 +122,15 @@ def coarse_dilated_fastdtw(x: np.ndarray, y: np.ndarray, radius: int) -> float:
     def path_of(u: np.ndarray, v: np.ndarray) -> list[tuple[int, int]]:
         if len(u) <= radius + 2 or len(v) <= radius + 2:
             full = np.full(len(u), len(v) - 1)
-            return metrics._windowed_dtw(u, v, np.zeros(len(u), np.intp), full)[1]
-        coarse = np.array(path_of(metrics._halve(u), metrics._halve(v)))
+            return time_warping._windowed_dtw(u, v, np.zeros(len(u), np.intp), full)[1]
+        coarse = np.array(path_of(time_warping._halve(u), time_warping._halve(v)))
         low = np.full(len(u), len(v)); high = np.full(len(u), -1)  # noqa: E702
         for i, j in coarse:
             rows = np.arange(2 * (i - radius), 2 * (i + radius) + 2)
             rows = rows[(rows >= 0) & (rows < len(u))]
             np.minimum.at(low, rows, max(2 * (j - radius), 0))
             np.maximum.at(high, rows, min(2 * (j + radius) + 1, len(v) - 1))
-        return metrics._windowed_dtw(u, v, low.astype(np.intp), high.astype(np.intp))[1]
+        return time_warping._windowed_dtw(u, v, low.astype(np.intp), high.astype(np.intp))[1]
 
     path = np.array(path_of(x, y))
     return float(np.linalg.norm(x[path[:, 0]] - y[path[:, 1]], axis=1).sum())
@@ -196,7 +196,7 @@ def test_fastdtw_against_the_fastdtw_package() -> None:
 @given(st.integers(1, 40), st.integers(1, 40), st.integers(1, 3), st.integers(0, 6),
        st.integers(0, 10_000))
 def test_fastdtw_properties(n: int, m: int, dims: int, radius: int, seed: int) -> None:
-    from lfd_ros.evaluation.metrics import fastdtw_path
+    from lfd_ros.metrics import fastdtw_path
 
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=(n, dims)), rng.normal(size=(m, dims))
@@ -239,7 +239,7 @@ def test_fastdtw_exact_cases_and_inputs() -> None:
 
 
 def test_edot_known_values_and_invariances() -> None:
-    from lfd_ros.evaluation.metrics import edot
+    from lfd_ros.metrics import edot
 
     rng = np.random.default_rng(3)
     v = rng.normal(size=(50, 3))
@@ -269,7 +269,7 @@ def test_edot_known_values_and_invariances() -> None:
 
 def test_edot_bad_inputs() -> None:
     from lfd_ros.data.demonstration import Demonstration
-    from lfd_ros.evaluation.metrics import edot
+    from lfd_ros.metrics import edot
 
     v = np.ones((4, 2))
     with pytest.raises(ValueError, match="predicted must be a velocity array"):
@@ -292,7 +292,7 @@ def test_edot_bad_inputs() -> None:
 
 def test_swept_error_area_known_areas() -> None:
     from lfd_ros.data.demonstration import Demonstration
-    from lfd_ros.evaluation.metrics import swept_error_area
+    from lfd_ros.metrics import swept_error_area
 
     t = np.linspace(0.0, 2.0, 21)
     line = np.column_stack([t, np.zeros_like(t)])
@@ -323,7 +323,7 @@ def test_swept_error_area_known_areas() -> None:
 
 
 def test_swept_error_area_bad_inputs() -> None:
-    from lfd_ros.evaluation.metrics import swept_error_area
+    from lfd_ros.metrics import swept_error_area
 
     line = np.column_stack([np.arange(5.0), np.zeros(5)])
     with pytest.raises(ValueError, match="D >= 2"):

@@ -30,7 +30,9 @@ PLANAR = {"bags": ("bags/planar_c_shape",), "topic": "/stylus/point", "dims": ("
         ({"phase_stop_gain": -1.0}, "phase_stop_gain must be a number in \\[0, "),
         ({"objective": "l1"}, "objective must be one of mse, likelihood"),
         ({"model": "cartesian_dmp", "n_weights": 0}, "automatic \\(0\\) is for model dmp"),
-        ({"model": "gmr", "n_components": 0}, "automatic \\(0\\) is for model seds"),
+        ({"model": "assistance", "n_components": 0},
+         "automatic \\(0\\) is for model seds, gmr, jtds, lpvds; give assistance a number"),
+        ({"model": "seds", "k_selection": "aic"}, "k_selection must be one of reproduction, bic"),
         ({"n_weight": 10}, "no model type takes 'n_weight'"),
         ({"model": "seds", "n_weights": 0.5}, "n_weights must be an integer"),
     ],
@@ -77,7 +79,8 @@ def test_hyperparameters_as_keywords_or_as_a_mapping_are_the_same_configuration(
 
 def test_hyperparameters_of_other_model_types_are_checked_but_not_used() -> None:
     config = FitConfig(**PLANAR, model="gmr", n_components=4, n_weights=12)
-    assert config.model_hyperparameters() == {"n_components": 4}
+    assert config.model_hyperparameters() == {"n_components": 4,
+                                              "k_selection": "reproduction"}
     assert config.replace(model="dmp").model_hyperparameters()["n_weights"] == 12
     with pytest.raises(ValueError, match="n_weights must be an integer in \\[1, 100000\\], "
                        "or 0 for automatic, got -3"):

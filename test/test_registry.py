@@ -243,6 +243,11 @@ def test_defaults_are_read_from_the_class_unless_the_registry_states_one() -> No
         signature = inspect.signature(model_type.model_class()).parameters
         defaults = model_type.defaults()
         for declared in model_type.hyperparameters:
+            if declared.fitter_only:  # no class argument: the registry states its default
+                assert declared.class_argument not in signature
+                assert declared.default is not registry.FROM_CLASS
+                assert defaults[declared.name] == declared.default
+                continue
             class_default = signature[declared.class_argument].default
             if declared.default is registry.FROM_CLASS:
                 assert defaults[declared.name] == class_default

@@ -31,7 +31,7 @@ def _imports(path: Path) -> list[str]:
             names += [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             if node.module.split(".")[0] == "lfd_ros":
-                # ``from lfd_ros.evaluation import metrics`` is lfd_ros.evaluation.metrics;
+                # ``from lfd_ros import metrics`` is lfd_ros.metrics (the metrics layer);
                 # ``from lfd_ros.data.bags import read`` stays in the layer of data.
                 names += [f"{node.module}.{alias.name}" for alias in node.names]
             else:
@@ -42,22 +42,20 @@ def _imports(path: Path) -> list[str]:
 def _layer(module: str) -> str:
     """The layer of an ``lfd_ros`` module: its package below ``lfd_ros``, or the module."""
     parts = module.split(".")
-    if parts[1:2] == ["evaluation"] and parts[2:3] == ["metrics"]:
-        return "evaluation.metrics"
     return parts[1] if len(parts) > 1 else "lfd_ros"
 
 
 #: What each layer of the core may import from lfd_ros. Trajectory distances
-#: (``evaluation.metrics``) only need data, and the models use them to choose their size.
+#: (``metrics``) only need data, and the models use them to choose their size.
 ALLOWED: dict[str, set[str]] = {
     "errors": set(),
     "kinematics": {"errors", "kinematics"},
     "data": {"errors", "data", "kinematics"},  # synthetic arm motions need the arm's FK
-    "evaluation.metrics": {"errors", "data"},
-    "models": {"errors", "data", "evaluation.metrics", "kinematics", "models"},
+    "metrics": {"errors", "data", "metrics"},
+    "models": {"errors", "data", "metrics", "kinematics", "models"},
     "control": {"errors", "models", "control"},
-    "evaluation": {"errors", "data", "models", "evaluation", "evaluation.metrics"},
-    "pipeline": {"errors", "data", "models", "evaluation", "evaluation.metrics"},
+    "evaluation": {"errors", "data", "metrics", "models", "evaluation"},
+    "pipeline": {"errors", "data", "metrics", "models", "evaluation"},
     "inbound": {"errors", "data", "models", "control", "inbound"},
 }
 
@@ -104,6 +102,8 @@ def test_layer_check_sees_a_violation(tmp_path: Path) -> None:
     assert any(name.startswith("lfd_ros.nodes.generator") for name in names)
     assert "lfd_ros.models" in names
     assert _layer("lfd_ros.models") not in ALLOWED["data"]
+    assert _layer("lfd_ros.evaluation.rollout") not in ALLOWED["metrics"]
+    assert _layer("lfd_ros.metrics.time_warping") in ALLOWED["models"]
 
 
 def test_only_the_pytest_plugin_imports_pytest() -> None:

@@ -1,2 +1,3 @@
-"""How good a model is (ROS-free): distances between trajectories (DTW, RMSE), rolling a
-model out against its demonstrations, and figures."""
+"""How good a model is (ROS-free): rolling a model out against its demonstrations,
+hyperparameter sweeps and figures. The distances between trajectories (DTW, RMSE, e-dot,
+SEA) are a layer below, :mod:`lfd_ros.metrics`."""

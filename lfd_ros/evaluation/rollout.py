@@ -1,5 +1,6 @@
 """Running any :class:`~lfd_ros.models.base.MotionModel` open loop, through a runner's
-``start``/``step`` calls as the control loop makes them, and scoring reproductions.
+``start``/``step`` calls as the control loop makes them, and scoring reproductions
+(paths thinned by :func:`lfd_ros.metrics.paths.thin`, also importable from here).
 """
 
 from __future__ import annotations
@@ -8,7 +9,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.demonstration import DemonstrationSet
-from lfd_ros.evaluation.metrics import dtw_distance
+from lfd_ros.metrics import dtw_distance
+from lfd_ros.metrics.paths import thin
 from lfd_ros.models.base import MotionModel
 
 FloatArray = NDArray[np.float64]
@@ -67,13 +69,6 @@ def reproduce(
             break
     path = np.asarray(positions)
     return np.arange(len(path)) * dt, path, done
-
-
-def thin(path: FloatArray, most: int) -> FloatArray:
-    """Every ``ceil(T / most)``-th sample of ``path`` (T, D), and the last: at most about
-    ``most`` samples, both ends kept (for an affordable exact DTW)."""
-    step = max(1, int(np.ceil(len(path) / most)))
-    return np.vstack([path[::step], path[-1:]]) if (len(path) - 1) % step else path[::step]
 
 
 def reproduction_error(model: MotionModel, demos: DemonstrationSet, *, most: int = 200) -> float:

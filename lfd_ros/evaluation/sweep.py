@@ -49,7 +49,8 @@ swept_error_area           DS only: area between reproduction and demonstration 
                            resolution, paired by index; state units²)
 bic                        DS only: ``−2 log L + p ln N`` of the model's joint mixture of
                            ``[x − x*; ẋ]`` on all preprocessed samples (1)
-certificate_max_eigenvalue SEDS only: ``max_k λ_max(A_k + A_kᵀ)`` (1/s); ``certified`` < 0
+certificate_max_eigenvalue SEDS: ``max_k λ_max(A_k + A_kᵀ)``; LPV-DS:
+                           ``max_k λ_max(A_kᵀP + PA_k)`` (1/s); ``certified`` < 0
 velocity_rmse (JT-DS)      held-out demonstration: RMS of ‖q̇_model(q_t; x*) − q̇_t‖ (rad/s)
 target_error               JT-DS: ‖H(q_end) − x*‖ of the rollout, x* the test
                            demonstration's end point (m)
@@ -66,16 +67,22 @@ so the exact O(n m) DTW stays affordable for any rollout length. A setting whose
 (too many components for the samples, out of memory, ...) gives one row per demonstration
 with ``error`` set and empty metrics; the sweep goes on.
 
+The automatic choice (``parameter = 0``, :func:`automatic_choice`) is found with the
+pipeline's own fitter; for SEDS and GMR once per :data:`CRITERION` (held-out reproduction
+and the BIC of the EM mixture), and the table, the plot and ``sweep.json``
+(``automatic_choices``) mark both.
+
 Settings are spread over a :class:`~concurrent.futures.ProcessPoolExecutor` (``jobs``
 workers, forked on POSIX so nothing is imported again; the demonstrations are sent once per
-worker); ``jobs = 1`` runs in this process. Rows are sorted by setting and demonstration, so
-the result does not depend on ``jobs``.
+worker), the automatic choices as tasks beside them; ``jobs = 1`` runs in this process.
+Rows are sorted by setting and demonstration, so the result does not depend on ``jobs``.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import csv
+import inspect
 import json
 import math
 import multiprocessing
@@ -93,9 +100,10 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from lfd_ros import metrics
 from lfd_ros.data.demonstration import DemonstrationSet
-from lfd_ros.evaluation import metrics
-from lfd_ros.evaluation.rollout import reproduce, thin
+from lfd_ros.evaluation.rollout import reproduce
+from lfd_ros.metrics.paths import thin
 from lfd_ros.models import registry
 from lfd_ros.models.base import MotionModel
 
@@ -105,6 +113,9 @@ FloatArray = NDArray[np.float64]
 DTW_SAMPLES = 200
 #: Samples kept of each setting's reproduction of demonstration 0, for the plots.
 PLOT_SAMPLES = 500
+#: The hyperparameter that says how ``n_components = 0`` chooses K (SEDS, GMR): the sweep
+#: finds what each of its choices picks.
+CRITERION = "k_selection"
 
 
 # --------------------------------------------------------------------------- what is swept
@@ -147,6 +158,9 @@ class SweepSpec:
     task_space : bool
         The goal is a task-space point of a joint-space state (JT-DS): each rollout goes to
         its test demonstration's end point; joint-velocity RMSE and target error apply.
+    fixed : tuple of (str, object)
+        Hyperparameters every fit of the sweep takes (LPV-DS: ``mixture = "em"``, whose K
+        is what the sweep varies; the physically-consistent GMM finds its own).
     """
 
     model: str
@@ -163,6 +177,11 @@ class SweepSpec:
     grid_zero: str = ""
     test_fraction: float = 0.0
     task_space: bool = False
+    fixed: tuple[tuple[str, Any], ...] = ()
+
+    def with_fixed(self, hyperparameters: Mapping[str, Any]) -> dict[str, Any]:
+        """``hyperparameters`` with :attr:`fixed` over them."""
+        return {**hyperparameters, **dict(self.fixed)}
 
     def bounds(self, parameter: str = "") -> tuple[int, int]:
         """Smallest and largest value the registry allows for ``parameter`` (default
@@ -175,6 +194,14 @@ class SweepSpec:
     def automatic(self) -> str:
         """How ``parameter = 0`` chooses automatically for this model ("" = it does not)."""
         return registry.get(self.model).hyperparameter(self.parameter).automatic
+
+    def criteria(self) -> tuple[str, ...]:
+        """The model type's choices of :data:`CRITERION` (how ``parameter = 0`` chooses,
+        e.g. ``("reproduction", "bic")`` for SEDS and GMR); ``()`` when it has one way."""
+        for declared in registry.get(self.model).hyperparameters:
+            if declared.name == CRITERION:
+                return declared.choices
+        return ()
 
     def columns(self) -> tuple[str, ...]:
         """Columns of this model's rows, in order."""
@@ -193,7 +220,7 @@ class SweepSpec:
             columns += ["certificate_min_eigenvalue", "certified", "converged"]
         if self.dynamical_system:
             columns += ["velocity_rmse", "edot", "swept_error_area", "bic"]
-        if self.model == "seds":
+        if self.model in ("seds", "lpvds"):
             columns += ["certificate_max_eigenvalue", "certified"]
         if self.dynamical_system:
             columns.append("converged")
@@ -211,6 +238,8 @@ SWEEPS: dict[str, SweepSpec] = {
                       init_choices=_INITS, dynamical_system=True),
     "gmr": SweepSpec("gmr", "n_components", "--k", "linear", (1, 12), inits=("kmeans",),
                      init_choices=_INITS, dynamical_system=True),
+    "lpvds": SweepSpec("lpvds", "n_components", "--k", "linear", (1, 12),
+                       dynamical_system=True, fixed=(("mixture", "em"),)),
     "jtds": SweepSpec("jtds", "n_components", "--k", "linear", (1, 6),
                       grid_parameter="embedding_dimension", grid_flag="--embedding-dimension",
                       grid_default_range=(1, 4), grid_zero="by the variance fraction",
@@ -406,7 +435,7 @@ def fit_setting(
     swept = {spec_.parameter: setting.value}
     if setting.grid is not None:
         swept[spec_.grid_parameter] = setting.grid
-    resolved = model_type.resolve({**hyperparameters, **swept})
+    resolved = model_type.resolve({**spec_.with_fixed(hyperparameters), **swept})
     fitted = model_type.new_model(resolved, random_state)
     if setting.init:
         fitted.init = setting.init  # type: ignore[attr-defined]
@@ -583,15 +612,19 @@ def run_setting(index: int, config: SweepConfig, demos: DemonstrationSet) -> Set
     return SettingResult(index, setting, rows, path0)
 
 
-def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, Any]:
+def automatic_choice(config: SweepConfig, demos: DemonstrationSet, criterion: str = ""
+                     ) -> dict[str, Any]:
     """What ``parameter = 0`` picks with the pipeline's own fitter (``n_weights = 0``:
-    :func:`~lfd_ros.models.selection.select_n_weights`, the DTW elbow; ``n_components = 0``:
-    the BIC of the EM mixture); ``value`` None when the model has no automatic choice or it
-    failed (``error`` says why)."""
+    :func:`~lfd_ros.models.selection.select_n_weights`, the DTW elbow; ``n_components = 0``
+    of SEDS and GMR: by :data:`CRITERION` = ``criterion`` — held-out reproduction or the
+    BIC of the EM mixture —, ``rule`` then the fitter's own description); ``value`` None
+    when the model has no automatic choice or it failed (``error`` says why)."""
     spec_ = spec(config.model)
     how = spec_.automatic()
     choice: dict[str, Any] = {"parameter": spec_.parameter, "value": None, "rule": how,
                               "error": ""}
+    if criterion:
+        choice["criterion"] = criterion
     if not how:
         choice["error"] = f"{config.model} has no automatic {spec_.parameter}"
         return choice
@@ -600,8 +633,10 @@ def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, 
         return choice
     model_type = registry.get(config.model)
     try:
-        hyperparameters = model_type.resolve({**config.hyperparameters,
-                                              spec_.parameter: registry.AUTO})
+        given = {**spec_.with_fixed(config.hyperparameters), spec_.parameter: registry.AUTO}
+        if criterion:
+            given[CRITERION] = criterion
+        hyperparameters = model_type.resolve(given)
         if spec_.test_fraction:  # chosen from the train demonstrations only
             demos = _subset(demos, split_demonstrations(len(demos), spec_.test_fraction)[0])
         with warnings.catch_warnings():
@@ -609,6 +644,7 @@ def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, 
             model, details = model_type.fitter(model_type, hyperparameters, demos,
                                                config.random_state)
         choice["value"] = int(details[f"{spec_.parameter}_selected"])
+        choice["rule"] = details.get(f"{spec_.parameter}_selected_by", how)
         if spec_.grid_parameter:  # the grid's other hyperparameter stays at its default
             choice[spec_.grid_parameter] = hyperparameters[spec_.grid_parameter]
             embedding = getattr(model, "embedding_", None)
@@ -622,7 +658,7 @@ def automatic_choice(config: SweepConfig, demos: DemonstrationSet) -> dict[str, 
 # ------------------------------------------------------------------------ process pool
 
 _WORKER_DEMOS: DemonstrationSet | None = None
-_AUTO = -1  # task index of the automatic choice
+_AUTO = -1  # task index of the automatic choice; of criterion i: _AUTO − i
 
 
 def _init_worker(demos: DemonstrationSet) -> None:
@@ -630,10 +666,22 @@ def _init_worker(demos: DemonstrationSet) -> None:
     _WORKER_DEMOS = demos
 
 
+def _criterion(index: int, config: SweepConfig) -> str:
+    """The criterion of automatic task ``index`` (<= :data:`_AUTO`; "" when the model has
+    one way to choose)."""
+    criteria = spec(config.model).criteria()
+    return criteria[_AUTO - index] if criteria else ""
+
+
+def _automatic_tasks(config: SweepConfig) -> list[int]:
+    """Task indices of the automatic choices: one per criterion (one when there is none)."""
+    return [_AUTO - i for i in range(max(1, len(spec(config.model).criteria())))]
+
+
 def _task(index: int, config: SweepConfig) -> SettingResult | dict[str, Any]:
     assert _WORKER_DEMOS is not None
-    if index == _AUTO:
-        return automatic_choice(config, _WORKER_DEMOS)
+    if index <= _AUTO:
+        return automatic_choice(config, _WORKER_DEMOS, _criterion(index, config))
     return run_setting(index, config, _WORKER_DEMOS)
 
 
@@ -687,7 +735,12 @@ def _pool_context() -> Any:
 
 @dataclass
 class SweepResult:
-    """Everything a sweep produced (see :meth:`write` for the files)."""
+    """Everything a sweep produced (see :meth:`write` for the files).
+
+    ``automatic`` is what ``parameter = 0`` picks as configured (for SEDS and GMR: with
+    the given or default :data:`CRITERION`); ``automatic_choices`` what it picks by each
+    criterion (SEDS, GMR: ``reproduction`` and ``bic``; empty for the other models).
+    """
 
     spec: SweepSpec
     config: SweepConfig
@@ -698,6 +751,7 @@ class SweepResult:
     wall_time_s: float
     max_rss_mb: dict[str, float]
     jobs: int
+    automatic_choices: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def rows(self) -> list[dict[str, Any]]:
@@ -758,6 +812,8 @@ class SweepResult:
             "names": list(self.demos.names),
             "state_unit": self.state_unit,
             "automatic": self.automatic,
+            **({"automatic_choices": self.automatic_choices} if self.automatic_choices
+               else {}),
             "jobs": self.jobs,
             "wall_time_s": round(self.wall_time_s, 3),
             "max_rss_mb": self.max_rss_mb,
@@ -803,30 +859,72 @@ class SweepResult:
         json_path.write_text(json.dumps(document, indent=1) + "\n")
         return csv_path, json_path
 
+    def automatic_init(self) -> str:
+        """The EM initialisation the automatic choice fits with (the model class's default
+        ``init``; "" for models without one)."""
+        if not self.spec.init_choices:
+            return ""
+        init = inspect.signature(registry.get(self.spec.model).model_class()).parameters.get(
+            "init")
+        return str(init.default) if init is not None else ""
+
+    def chosen_by(self, result: SettingResult) -> tuple[str, ...]:
+        """The criteria of :attr:`automatic_choices` whose K is this setting's value (for
+        the initialisation the automatic choice fits with)."""
+        if result.setting.init not in ("", self.automatic_init()):
+            return ()
+        return tuple(criterion for criterion, choice in self.automatic_choices.items()
+                     if choice.get("value") == result.setting.value)
+
+    def choice_dtw(self, value: int) -> float:
+        """Mean DTW of the swept setting at ``value`` with the automatic choice's
+        initialisation (NaN when it was not swept or failed)."""
+        for result in self.results:
+            if result.setting.value == value and result.setting.init in (
+                    "", self.automatic_init()):
+                return self.mean(result, "dtw")
+        return math.nan
+
     def summary_text(self) -> str:
         """One line per setting: mean DTW, mean per-sample DTW, fit and rollout time,
-        failures; then the automatic choice."""
+        reproductions that reached the goal, (SEDS, GMR) the criteria whose automatic K it
+        is, failures; then the automatic choice, by each criterion."""
         if self.spec.task_space:
             return self._task_space_summary()
         unit = self.state_unit
+        marks = bool(self.automatic_choices)
+        chosen = f"{'K chosen by':<18}" if marks else ""
         lines = [f"{'setting':<28} {'DTW [' + unit + ']':>12} {'DTW/sample':>11} "
-                 f"{'fit [s]':>9} {'rollout [s]':>11} {'reached':>7}  error"]
+                 f"{'fit [s]':>9} {'rollout [s]':>11} {'reached':>7}  {chosen}error"]
         for result in self.results:
             errors = [row["error"] for row in result.rows if row["error"]]
             ok = [row for row in result.rows if not row["error"]]
             reached = f"{sum(bool(r['reached']) for r in ok)}/{len(result.rows)}"
+            mark = f"{', '.join(self.chosen_by(result)):<18}" if marks else ""
             lines.append(
                 f"{result.setting.label(self.spec.parameter):<28} "
                 f"{self.mean(result, 'dtw'):>12.4g} {self.mean(result, 'dtw_per_sample'):>11.4g} "
                 f"{self.mean(result, 'fit_time_s'):>9.3g} "
-                f"{self.mean(result, 'rollout_time_s'):>11.3g} {reached:>7}  "
+                f"{self.mean(result, 'rollout_time_s'):>11.3g} {reached:>7}  {mark}"
                 f"{errors[0] if errors else ''}")
-        auto = self.automatic
-        if auto["value"] is not None:
-            lines.append(f"automatic choice ({self.spec.parameter} = 0, {auto['rule']}): "
-                         f"{auto['value']}")
-        else:
-            lines.append(f"automatic choice: none ({auto['error']})")
+        if not marks:
+            auto = self.automatic
+            if auto["value"] is not None:
+                lines.append(f"automatic choice ({self.spec.parameter} = 0, {auto['rule']}): "
+                             f"{auto['value']}")
+            else:
+                lines.append(f"automatic choice: none ({auto['error']})")
+            return "\n".join(lines)
+        for criterion, auto in self.automatic_choices.items():
+            if auto["value"] is None:
+                lines.append(f"automatic choice: none ({CRITERION}={criterion}: "
+                             f"{auto['error']})")
+                continue
+            dtw = self.choice_dtw(auto["value"])
+            swept = (f"; its mean DTW here {dtw:.4g} {unit}" if math.isfinite(dtw) else
+                     "; not swept here")
+            lines.append(f"automatic choice ({self.spec.parameter} = 0, {CRITERION}="
+                         f"{criterion}: {auto['rule']}): {auto['value']}{swept}")
         return "\n".join(lines)
 
 
@@ -930,19 +1028,18 @@ def run_sweep(
     spec_ = spec(config.model)
     if not config.settings:
         raise ValueError("settings: nothing to sweep")
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(config.settings) + 1))
+    tasks = [*_automatic_tasks(config), *range(len(config.settings))]
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
     started = time.perf_counter()
     results: list[SettingResult] = []
-    automatic: dict[str, Any] = {}
-    tasks = [_AUTO, *range(len(config.settings))]
+    choices: dict[str, dict[str, Any]] = {}
     description = f"lfd evaluate {config.model}"
 
     def collect(index: int, outcome: SettingResult | dict[str, Any]) -> None:
-        nonlocal automatic
         if isinstance(outcome, SettingResult):
             results.append(outcome)
         else:
-            automatic = outcome
+            choices[_criterion(index, config)] = outcome
 
     with _progress(len(tasks), description, progress) as bar:
         if jobs == 1:
@@ -966,16 +1063,25 @@ def run_sweep(
                         collect(index, _lost(index, config, demos, err))
                     bar.update()
     results.sort(key=lambda r: r.index)
-    return SweepResult(spec_, config, demos, results, automatic, state_unit(demos),
-                       time.perf_counter() - started, _max_rss_mb(), jobs)
+    criteria = spec_.criteria()
+    primary = ""
+    if criteria:  # the choice of the given (or default) criterion is "the" automatic one
+        primary = config.hyperparameters.get(
+            CRITERION, registry.get(config.model).defaults()[CRITERION])
+    by_criterion = {c: choices[c] for c in criteria if c in choices}
+    return SweepResult(spec_, config, demos, results, choices.get(primary, {}),
+                       state_unit(demos), time.perf_counter() - started, _max_rss_mb(), jobs,
+                       by_criterion)
 
 
 def _lost(index: int, config: SweepConfig, demos: DemonstrationSet, err: BaseException
           ) -> SettingResult | dict[str, Any]:
     """The outcome of a task whose worker died: rows (or the choice) with the error."""
     reason = f"worker failed: {_error_text(err)} (out of memory?)"
-    if index == _AUTO:
-        return {"parameter": spec(config.model).parameter, "value": None,
-                "rule": spec(config.model).automatic(), "error": reason}
+    if index <= _AUTO:
+        choice = {"parameter": spec(config.model).parameter, "value": None,
+                  "rule": spec(config.model).automatic(), "error": reason}
+        criterion = _criterion(index, config)
+        return {**choice, "criterion": criterion} if criterion else choice
     setting = config.settings[index]
     return SettingResult(index, setting, _rows(config, setting, demos, reason))

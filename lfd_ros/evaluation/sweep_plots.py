@@ -6,8 +6,10 @@ reference paper's Figs. 1–4 (matplotlib with the Agg backend, imported when dr
   (log), the automatic choice marked; :func:`plot_reproductions` (Fig. 2): demonstration 0
   with its reproductions at a few basis counts.
 * DS models (:func:`plot_dtw_against_k`, Figs. 3–4): mean DTW distance (log) against K, one
-  line per initialisation, the automatic choice marked; :func:`plot_vector_fields`: the
-  learned fields at the best and the worst K (2-D states only).
+  line per initialisation, the automatic K of each criterion marked (SEDS, GMR: held-out
+  reproduction, dotted black; BIC of the EM mixture, dash-dotted red);
+  :func:`plot_vector_fields`: the learned fields at the best and the worst K (2-D states
+  only).
 * Grid sweeps (JT-DS, :func:`plot_grid`): a heat map of the mean test joint-velocity RMSE
   over K × the embedding dimension, and the velocity RMSE, DTW and target error against K,
   one line per embedding dimension, the best setting and the automatic K marked.
@@ -161,7 +163,7 @@ def plot_dtw_against_k(result: SweepResult, path: Path) -> Path:
     """Figs. 3–4: mean DTW distance (log) against K, one line per initialisation."""
     plt = _pyplot()
     unit = result.state_unit
-    figure, axes = plt.subplots(figsize=(8.0, 5.6))
+    figure, axes = plt.subplots(figsize=(8.0, 6.2))
     inits = sorted({r.setting.init for r in result.results})
     markers = {"kmeans": "o-", "dbscan": "s-"}
     for init in inits:
@@ -175,10 +177,7 @@ def plot_dtw_against_k(result: SweepResult, path: Path) -> Path:
         if failed:
             axes.plot(failed, np.full(len(failed), np.nan), "x", color=line.get_color(),
                       label=f"init {init}: failed at K = {', '.join(map(str, failed))}")
-    auto = result.automatic.get("value")
-    if auto is not None:
-        axes.axvline(auto, color="k", ls=":", lw=1.2,
-                     label=f"automatic choice (n_components=0, BIC): K = {auto}")
+    _mark_automatic_choices(axes, result)
     axes.set_yscale("log")
     values = sorted({r.setting.value for r in result.results})
     axes.set_xticks(values)
@@ -186,11 +185,43 @@ def plot_dtw_against_k(result: SweepResult, path: Path) -> Path:
     axes.set_ylabel(f"DTW distance to the demonstration [{unit}]\n(sum over the alignment, "
                     f"paths ≤ {result.config.dtw_samples} samples)")
     axes.grid(True, which="both", alpha=0.3)
-    figure.legend(*axes.get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=8,
-                  frameon=False)
+    handles, labels = axes.get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=1, fontsize=8, frameon=False)
     axes.set_title(f"{result.spec.model}: DTW vs K ({_bag_names(result)}, "
                    f"{len(result.demos)} demonstrations; band: min–max)", fontsize=10)
-    return _save(figure, path, bottom=0.08)
+    return _save(figure, path, bottom=min(0.35, 0.03 + 0.032 * len(labels)))
+
+
+#: Line style of the automatic K of each criterion (``k_selection``) in the DS plots.
+_CHOICE_STYLES: dict[str, dict[str, Any]] = {
+    "reproduction": {"color": "k", "ls": ":", "lw": 1.4},
+    "bic": {"color": "tab:red", "ls": "-.", "lw": 1.2},
+}
+
+
+#: How each criterion is named in the legends.
+_CRITERION_NAMES: dict[str, str] = {
+    "reproduction": "held-out reproduction (k_selection=reproduction)",
+    "bic": "BIC of the EM mixture (k_selection=bic)",
+}
+
+
+def _mark_automatic_choices(axes: Any, result: SweepResult) -> None:
+    """A vertical line at the automatic K of each criterion (SEDS, GMR: held-out
+    reproduction and BIC; both at one K: one line naming both), or at the one automatic
+    choice of a model without criteria."""
+    choices = result.automatic_choices or (
+        {"": result.automatic} if result.automatic.get("value") is not None else {})
+    by_value: dict[int, list[str]] = {}
+    for criterion, choice in choices.items():
+        if choice.get("value") is not None:
+            by_value.setdefault(int(choice["value"]), []).append(criterion)
+    for value, criteria in sorted(by_value.items()):
+        named = [_CRITERION_NAMES.get(c, c) for c in criteria if c]
+        label = (f"automatic K by {' and by '.join(named)}: K = {value}" if named
+                 else f"automatic choice (n_components=0): K = {value}")
+        style = _CHOICE_STYLES.get(criteria[0], _CHOICE_STYLES["reproduction"])
+        axes.axvline(value, label=label, **style)
 
 
 def best_and_worst(result: SweepResult) -> tuple[SettingResult, SettingResult] | None:

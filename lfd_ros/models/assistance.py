@@ -56,7 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.errors import DemonstrationError
-from lfd_ros.evaluation.metrics import dtw_distance
+from lfd_ros.metrics import dtw_distance
 from lfd_ros.models.base import MotionModel
 from lfd_ros.models.gmm import GaussianMixture
 from lfd_ros.models.gmr import GaussianMixtureRegression, check_mixture

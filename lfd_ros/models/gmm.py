@@ -36,7 +36,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg import solve_triangular
 from scipy.special import logsumexp
 
 from lfd_ros.errors import ConvergenceWarning
@@ -63,7 +63,9 @@ def gaussian_log_density(x: FloatArray, means: FloatArray, covariances: FloatArr
     """``log N(x_n; μ_k, Σ_k)`` for every sample and component, shape (N, K).
 
     ``log N = −½ (D log 2π + log |Σ_k| + ‖L_k⁻¹ (x_n − μ_k)‖²)`` with the Cholesky factor
-    ``Σ_k = L_k L_kᵀ`` (no inverse is formed).
+    ``Σ_k = L_k L_kᵀ``, all components at once: one batched Cholesky, the K small
+    triangular inverses ``L_k⁻¹`` and one batched product with the (K, D, N) differences
+    (the covariance itself is never inverted).
 
     Parameters
     ----------
@@ -71,14 +73,12 @@ def gaussian_log_density(x: FloatArray, means: FloatArray, covariances: FloatArr
     means : ndarray, shape (K, D)
     covariances : ndarray, shape (K, D, D), symmetric positive definite.
     """
-    n, d = x.shape
-    out = np.empty((n, means.shape[0]))
-    for k, (mean, cov) in enumerate(zip(means, covariances)):
-        chol = cholesky(cov, lower=True, check_finite=False)
-        z = solve_triangular(chol, (x - mean).T, lower=True, check_finite=False)
-        log_det = 2.0 * np.sum(np.log(np.diag(chol)))
-        out[:, k] = -0.5 * (d * _LOG_2PI + log_det + np.einsum("dn,dn->n", z, z))
-    return out
+    d = x.shape[1]
+    chol = np.linalg.cholesky(covariances)
+    z = np.linalg.inv(chol) @ (x.T[None, :, :] - means[:, :, None])  # (K, D, N)
+    log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+    maha = np.einsum("kdn,kdn->kn", z, z)
+    return np.ascontiguousarray((-0.5 * (d * _LOG_2PI + log_det[:, None] + maha)).T)
 
 
 def n_gmm_parameters(n_components: int, n_dims: int) -> int:
@@ -249,7 +249,7 @@ class GaussianMixture:
 
     def _record(self, norm: FloatArray, epsilon: float) -> None:
         ll = float(np.mean(norm))
-        trace = sum(float(np.trace(np.linalg.inv(c))) for c in self.covariances_)
+        trace = float(np.trace(np.linalg.inv(self.covariances_), axis1=1, axis2=2).sum())
         self.log_likelihood_history_.append(ll)
         self.objective_history_.append(ll - epsilon / (2.0 * self.n_components_) * trace)
 
@@ -259,14 +259,10 @@ class GaussianMixture:
         safe = np.maximum(counts, 10.0 * _TINY)
         self.priors_ = counts / n
         self.means_ = (resp.T @ x) / safe[:, None]
-        covs = np.empty((counts.size, d, d))
-        eye = np.eye(d)
-        for k in range(counts.size):
-            diff = x - self.means_[k]
-            scatter = diff.T @ (diff * resp[:, k : k + 1])
-            cov = (scatter + self.reg_ * eye) / safe[k]
-            covs[k] = 0.5 * (cov + cov.T)
-        self.covariances_ = covs
+        diff = x.T[None, :, :] - self.means_[:, :, None]  # (K, D, N), all components at once
+        scatter = (diff * resp.T[:, None, :]) @ np.ascontiguousarray(np.swapaxes(diff, 1, 2))
+        covs = (scatter + self.reg_ * np.eye(d)) / safe[:, None, None]
+        self.covariances_ = 0.5 * (covs + np.swapaxes(covs, 1, 2))
 
     @classmethod
     def from_parameters(cls, priors: ArrayLike, means: ArrayLike,

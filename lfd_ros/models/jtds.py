@@ -46,6 +46,7 @@ from lfd_ros.models.gmm import GaussianMixture, PointResponsibilities
 from lfd_ros.models.gmr import check_mixture
 from lfd_ros.models.inputs import as_demonstration_set, check_positive, model_array
 from lfd_ros.models.joint_embedding import Embedding, JointEmbedding
+from lfd_ros.models.reproduction_selection import demonstration_folds, smallest_near_best
 from lfd_ros.models.synergy_fit import fit_synergies
 
 if TYPE_CHECKING:
@@ -59,6 +60,9 @@ VERSION = 1
 #: Duality-gap tolerance of each held-out fit of the choice of K (its scores need not be
 #: exact: the final fit is solved to the default tolerance).
 CV_TOLERANCE = 1e-7
+#: The choice of K is the smallest whose held-out error is within this fraction of the
+#: lowest (:func:`~lfd_ros.models.reproduction_selection.smallest_near_best`).
+CV_REL_TOL = 0.01
 
 
 class JTDS(MotionModel):
@@ -208,7 +212,8 @@ class JTDS(MotionModel):
         z = embedding.transform(q)
         owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(positions)])
         self.cv_scores_ = {} if self.n_components else self._held_out_scores(z, u, qd, owner)
-        k = self.n_components or _smallest_near_best(self.cv_scores_)
+        k = self.n_components or (smallest_near_best(self.cv_scores_, CV_REL_TOL)
+                                  if self.cv_scores_ else 1)
         self.mixture_ = self._mixture(z, k)
         fit = fit_synergies(self.mixture_.predict_proba(z), u, qd, self.epsilon)
         self.names_ = chain.names
@@ -229,12 +234,12 @@ class JTDS(MotionModel):
                          owner: NDArray[np.int_]) -> dict[int, float]:
         """K → the joint-velocity mean squared error on held-out demonstrations, for K = 1 …
         ``max_components``: mixture and synergies fitted without one fold of the
-        demonstrations (3 folds, or one per demonstration when fewer), averaged over the
+        demonstrations (3 folds, or one per demonstration when fewer:
+        :func:`~lfd_ros.models.reproduction_selection.demonstration_folds`), averaged over the
         folds. One demonstration: none (nothing to hold out; K = 1)."""
-        demos = np.unique(owner)
-        if len(demos) < 2:
+        folds = demonstration_folds(len(np.unique(owner)))
+        if not folds:
             return {}
-        folds = np.array_split(demos, min(3, len(demos)))
         scores: dict[int, float] = {}
         for k in range(1, self.max_components + 1):
             errors = []
@@ -365,14 +370,6 @@ class JTDS(MotionModel):
                              f"{model.min_eigenvalue_:.3g} < epsilon {model.epsilon:g} (the "
                              "model is not certified stable)")
         return model
-
-
-def _smallest_near_best(scores: dict[int, float]) -> int:
-    """The smallest K whose score is within 1 % of the lowest (1 without scores)."""
-    if not scores:
-        return 1
-    best = min(scores.values())
-    return min(k for k, score in scores.items() if score <= 1.01 * best)
 
 
 def _thin(times: FloatArray, rate_hz: float) -> FloatArray:

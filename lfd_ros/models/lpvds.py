@@ -66,6 +66,10 @@ __all__ = ["LPVDS", "direction_aware_labels"]
 MixtureMethod = Literal["pc_gmm", "em"]
 LyapunovKind = Literal["p_qlf", "qlf"]
 
+#: Components of the physically-consistent GMM holding fewer of the sampler's points are
+#: dropped (their weight goes to the others).
+MIN_COMPONENT_SAMPLES = 3
+
 #: Weight of the unit velocity direction against the scaled position in the k-means of
 #: :func:`direction_aware_labels` (positions have unit RMS norm after scaling).
 DIRECTION_WEIGHT = 1.0
@@ -261,7 +265,14 @@ class LPVDS(DynamicalSystemModel):
             sampler = PhysicallyConsistentGMM(
                 concentration=float(self.concentration), reg_covar=float(self.reg_covar),
                 random_state=self.random_state).fit(xs, vs)
-            return sampler.priors_, sampler.means_, sampler.covariances_
+            # A lone sample whose direction disagrees with its neighbours can become a
+            # broad component of its own, which would then own the field far away.
+            counts = np.bincount(sampler.labels_, minlength=sampler.n_components_)
+            keep = counts >= MIN_COMPONENT_SAMPLES
+            if not keep.any():
+                keep = counts == counts.max()
+            priors = sampler.priors_[keep]
+            return priors / priors.sum(), sampler.means_[keep], sampler.covariances_[keep]
         k = _check_k(self.n_components, xs.shape[0])
         rng = np.random.default_rng(self.random_state)
         labels = direction_aware_labels(xs, vs, k, rng)

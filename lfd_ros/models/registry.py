@@ -7,8 +7,9 @@ parameter and the ``type`` field of model files), points at its class (``"module
 imported when first needed), says how it is fitted, and lists the hyperparameters it
 exposes. A hyperparameter's default is read from the class's ``__init__`` signature
 (scikit-learn style), so it is written once, in the class; a pipeline default that differs
-from the class default is stated in its :class:`Hyperparameter` here. Everything else is
-derived:
+from the class default is stated in its :class:`Hyperparameter` here, as is the default of
+one that only the fitter reads (:attr:`Hyperparameter.fitter_only`: ``k_selection``, how
+SEDS and GMR choose K). Everything else is derived:
 
 * :mod:`lfd_ros.models.serialization` looks classes up by ``type`` (and old spellings,
   :attr:`ModelType.aliases`);
@@ -29,7 +30,7 @@ flag and one learner parameter, so they must agree on its type and default.
 >>> registry.model_names()
 ('dmp', 'cartesian_dmp', 'seds', 'gmr', 'jtds', 'assistance')
 >>> registry.get("seds").defaults()
-{'n_components': 5, 'objective': 'mse'}
+{'n_components': 5, 'k_selection': 'reproduction', 'objective': 'mse'}
 """
 
 from __future__ import annotations
@@ -93,6 +94,10 @@ class Hyperparameter:
     automatic : str
         For integers: how 0 (:data:`AUTO`) chooses the value, e.g. "DTW elbow"; "" = 0 is
         not allowed.
+    fitter_only : bool
+        Read by the model type's :attr:`ModelType.fitter` only, not an argument of the
+        model class (e.g. how an automatic value is chosen): it states its ``default`` (and
+        ``choices``) here, and :meth:`ModelType.new_model` does not pass it.
     """
 
     name: str
@@ -103,6 +108,7 @@ class Hyperparameter:
     maximum: float | None = None
     choices: tuple[str, ...] = ()
     automatic: str = ""
+    fitter_only: bool = False
 
     @property
     def class_argument(self) -> str:
@@ -308,11 +314,15 @@ class ModelType:
         resolved = []
         for declared in self.hyperparameters:
             argument = declared.class_argument
-            if argument not in parameters:
+            default = declared.default
+            if declared.fitter_only:
+                if default is FROM_CLASS:
+                    raise TypeError(f"{self.name}: hyperparameter {declared.name} is read by "
+                                    "the fitter only; state its default in the registry")
+            elif argument not in parameters:
                 raise TypeError(f"{self.name}: {cls.__name__}.__init__ has no argument "
                                 f"{argument!r} for hyperparameter {declared.name}")
-            default = declared.default
-            if default is FROM_CLASS:
+            elif default is FROM_CLASS:
                 default = parameters[argument].default
                 if default is inspect.Parameter.empty:
                     raise TypeError(f"{self.name}: {cls.__name__}.__init__ argument "
@@ -357,9 +367,10 @@ class ModelType:
         return values
 
     def constructor_arguments(self, hyperparameters: Mapping[str, Any]) -> dict[str, Any]:
-        """``hyperparameters`` (registry names) as the class's ``__init__`` arguments."""
+        """``hyperparameters`` (registry names) as the class's ``__init__`` arguments (the
+        :attr:`Hyperparameter.fitter_only` ones left out)."""
         return {h.class_argument: hyperparameters[h.name] for h in self.hyperparameters
-                if h.name in hyperparameters}
+                if h.name in hyperparameters and not h.fitter_only}
 
     def new_model(
         self, hyperparameters: Mapping[str, Any], random_state: int | None = FROM_CLASS
@@ -545,34 +556,171 @@ def _fit_dmp(
     return model, details
 
 
+#: ``k_selection`` (SEDS, GMR): how ``n_components`` = 0 chooses K.
+K_SELECTIONS: tuple[str, ...] = ("reproduction", "bic")
+
+#: ``bic_choice(model_type, hyperparameters, demonstrations, random_state)`` → the model
+#: fitted at the K of the lowest BIC, its details (``n_components_selected_by``) and the
+#: BIC of every K tried.
+BicChoice = Callable[
+    ["ModelType", dict[str, Any], DemonstrationSet, "int | None"],
+    tuple[MotionModel, str, dict[int, float]],
+]
+
+
+def _rounded(scores: Mapping[int, float]) -> dict[int, float]:
+    """Scores for a fit summary: 4 significant digits."""
+    return {int(k): float(f"{v:.4g}") for k, v in scores.items()}
+
+
+def fit_choosing_k(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+    bic_choice: BicChoice,
+    screening: Callable[[Any], Any] | None = None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """Fit a mixture dynamical system; ``n_components`` = 0 chooses K by ``k_selection``:
+
+    * ``"reproduction"``:
+      :func:`~lfd_ros.models.reproduction_selection.select_by_reproduction` over
+      :data:`~lfd_ros.models.reproduction_selection.DEFAULT_CANDIDATES` (1 … 8), the
+      model type's own fit at each K (``n_components`` = k, every other hyperparameter as
+      given; ``screening(model)``, if given, makes the held-out fits cheaper): the
+      smallest K whose held-out reproduction (mean DTW distance of demonstrations left out
+      of the fit, 3 folds) is within 5 % of the best; then one fit on all demonstrations at
+      that K;
+    * ``"bic"``: ``bic_choice`` (the lowest BIC of the type's EM mixture).
+
+    Details: ``n_components_selected`` (K), ``n_components_selected_by`` (the criterion
+    and rule) and ``n_components_scores`` (K → score; for reproduction the mean DTW
+    distance in state units, candidates whose fit failed left out). A given K (≥ 1) is
+    fitted as it is, with no details.
+    """
+    if hyperparameters["n_components"] != AUTO:
+        return fit_with_constructor(model_type, hyperparameters, demonstrations, random_state)
+    if hyperparameters["k_selection"] == "bic":
+        model, rule, scores = bic_choice(model_type, hyperparameters, demonstrations,
+                                         random_state)
+    else:
+        from lfd_ros.models.reproduction_selection import (
+            DEFAULT_CANDIDATES,
+            select_by_reproduction,
+        )
+
+        def build(k: int) -> Any:
+            return model_type.new_model({**hyperparameters, "n_components": k}, random_state)
+
+        def screened(k: int) -> Any:
+            return screening(build(k)) if screening is not None else build(k)
+
+        model, selection = select_by_reproduction(demonstrations, DEFAULT_CANDIDATES, build,
+                                                  screening_factory=screened)
+        rule, scores = selection.describe(), selection.scores
+    return model, {"n_components_selected": int(model.n_components_),  # type: ignore[attr-defined]
+                   "n_components_selected_by": rule,
+                   "n_components_scores": _rounded(scores)}
+
+
+def _seds_by_bic(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, str, dict[int, float]]:
+    """SEDS at the K of the lowest BIC of the EM mixture of ``[x; ẋ]`` over
+    :data:`~lfd_ros.models.seds.AUTO_CANDIDATES` (``select_n_components(criterion=
+    "gmm_bic")``: EM per candidate, one SEDS fit from the chosen mixture)."""
+    from lfd_ros.models.seds import AUTO_CANDIDATES, select_n_components
+
+    arguments = model_type.constructor_arguments(hyperparameters)
+    arguments.pop("n_components")
+    model, scores = select_n_components(demonstrations, candidates=AUTO_CANDIDATES,
+                                        criterion="gmm_bic", random_state=random_state,
+                                        **arguments)
+    return model, _bic_rule(AUTO_CANDIDATES), scores
+
+
+def _gmr_by_bic(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, str, dict[int, float]]:
+    """GMR at the K of the lowest BIC ``−2 log L + p ln N`` of its EM mixture of
+    ``[x − x*; ẋ]`` on all preprocessed samples, over
+    :data:`~lfd_ros.models.seds.AUTO_CANDIDATES` (one EM fit per candidate; one that fails
+    is skipped). Only the chosen fit's warnings (EM convergence, velocities) are passed on."""
+    import warnings
+
+    import numpy as np
+
+    from lfd_ros.models.dynamical_system import prepare_ds_data
+    from lfd_ros.models.seds import AUTO_CANDIDATES
+
+    scores: dict[int, float] = {}
+    best: tuple[float, MotionModel, list[warnings.WarningMessage]] | None = None
+    joint = None
+    for k in AUTO_CANDIDATES:
+        model = model_type.new_model({**hyperparameters, "n_components": k}, random_state)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                model.fit(demonstrations)  # type: ignore[attr-defined]
+            except ValueError:  # more components than samples, a singular mixture
+                continue
+            if joint is None:
+                data = prepare_ds_data(demonstrations, shift_to_target=model.shift_to_target,  # type: ignore[attr-defined]
+                                       trim_speed=model.trim_speed)  # type: ignore[attr-defined]
+                joint = np.hstack(data.stacked())
+        scores[k] = float(model.gmm_.bic(joint))  # type: ignore[attr-defined]
+        if best is None or scores[k] < best[0]:
+            best = (scores[k], model, list(caught))
+    if best is None:
+        raise ValueError(f"gmr: no K in {list(AUTO_CANDIDATES)} could be fitted")
+    for caught_warning in best[2]:
+        warnings.warn(caught_warning.message, caught_warning.category, stacklevel=3)
+    return best[1], _bic_rule(AUTO_CANDIDATES), scores
+
+
+def _bic_rule(candidates: tuple[int, ...]) -> str:
+    return (f"BIC of the EM mixture of [x − x*; ẋ], the lowest over K = {candidates[0]} … "
+            f"{candidates[-1]}")
+
+
 def _fit_seds(
     model_type: ModelType,
     hyperparameters: dict[str, Any],
     demonstrations: DemonstrationSet,
     random_state: int | None,
 ) -> tuple[MotionModel, dict[str, Any]]:
-    """SEDS; ``n_components`` = 0 picks K by the BIC of the EM mixture of ``[x; ẋ]``.
-    Details: the stability certificate's largest eigenvalue and whether it is < 0."""
+    """SEDS; ``n_components`` = 0 chooses K by ``k_selection`` (:func:`fit_choosing_k`,
+    the held-out fits by :func:`~lfd_ros.models.seds.screening_model`: L-BFGS-B to tol 1e-6,
+    at most 300 iterations). Details: those of the choice, the stability certificate's
+    largest eigenvalue and whether it is < 0."""
     import numpy as np
 
-    from lfd_ros.models.seds import AUTO_CANDIDATES, select_n_components
+    from lfd_ros.models.seds import screening_model
 
-    details: dict[str, Any] = {}
-    if hyperparameters["n_components"] == AUTO:
-        arguments = model_type.constructor_arguments(hyperparameters)
-        arguments.pop("n_components")
-        model, _ = select_n_components(demonstrations, candidates=AUTO_CANDIDATES,
-                                       criterion="gmm_bic", random_state=random_state,
-                                       **arguments)
-        details["n_components_selected"] = model.n_components_
-    else:
-        model, _ = fit_with_constructor(model_type, hyperparameters, demonstrations,
-                                        random_state)
+    model, details = fit_choosing_k(model_type, hyperparameters, demonstrations,
+                                    random_state, _seds_by_bic, screening_model)
     certificate = getattr(model, "certificate_", None)
     if certificate is not None:
         details["certificate_max_eigenvalue"] = float(np.max(certificate))
         details["certified"] = bool(np.max(certificate) < 0)
     return model, details
+
+
+def _fit_gmr(
+    model_type: ModelType,
+    hyperparameters: dict[str, Any],
+    demonstrations: DemonstrationSet,
+    random_state: int | None,
+) -> tuple[MotionModel, dict[str, Any]]:
+    """GMR; ``n_components`` = 0 chooses K by ``k_selection`` (:func:`fit_choosing_k`)."""
+    return fit_choosing_k(model_type, hyperparameters, demonstrations, random_state,
+                          _gmr_by_bic)
 
 
 def _fit_assistance(
@@ -646,6 +794,12 @@ _PHASE_STOP_GAIN = Hyperparameter(
     "phase_stop_gain", "phase stopping gain α_e while the robot lags, 1/unit² (0 = off)",
     argument="alpha_phase_stop", default=100.0, minimum=0.0, maximum=1e12)
 _GAUSSIANS = Hyperparameter("n_components", "Gaussians K", minimum=1, maximum=100)
+_K_SELECTION = Hyperparameter(
+    "k_selection", "how n_components 0 chooses K (the DTW of held-out demonstrations' "
+    "reproductions, or the BIC of the EM mixture)",
+    default="reproduction", choices=K_SELECTIONS, fitter_only=True)
+#: How 0 chooses K for the types with ``k_selection``.
+_BY_K_SELECTION = "by k_selection (held-out reproduction, or BIC)"
 
 register(ModelType(
     name="dmp",
@@ -670,7 +824,8 @@ register(ModelType(
     class_path="lfd_ros.models.seds:SEDS",
     description="stable dynamical system x' = f(x) (SEDS)",
     hyperparameters=(
-        dataclasses.replace(_GAUSSIANS, automatic="BIC of the EM mixture"),
+        dataclasses.replace(_GAUSSIANS, automatic=_BY_K_SELECTION),
+        _K_SELECTION,
         Hyperparameter("objective", "fit objective"),
     ),
     fitter=_fit_seds,
@@ -680,7 +835,9 @@ register(ModelType(
     name="gmr",
     class_path="lfd_ros.models.gmr:GMRDynamics",
     description="unconstrained GMM/GMR dynamical system x' = f(x)",
-    hyperparameters=(_GAUSSIANS,),
+    hyperparameters=(dataclasses.replace(_GAUSSIANS, automatic=_BY_K_SELECTION),
+                     _K_SELECTION),
+    fitter=_fit_gmr,
     common_target=True,
 ))
 register(ModelType(
@@ -755,8 +912,10 @@ def _fit_lpvds(
             return model_type.new_model({**hyperparameters, "n_components": k},
                                         random_state)
 
-        model, _ = select_by_reproduction(demonstrations, LPVDS_CANDIDATES, build)
-        details["n_components_selected"] = model.n_components_  # type: ignore[attr-defined]
+        model, selection = select_by_reproduction(demonstrations, LPVDS_CANDIDATES, build)
+        details.update(n_components_selected=int(model.n_components_),  # type: ignore[attr-defined]
+                       n_components_selected_by=selection.describe(),
+                       n_components_scores=_rounded(selection.scores))
     else:
         if automatic:  # the sampler finds K; the class's default is not used
             hyperparameters = {**hyperparameters, "n_components": 1}

@@ -52,11 +52,20 @@ scaling preserves ``A + Aᵀ ≺ 0``; ε and δ are in those units.
 
 **Initial guess**: EM on the scaled joint data (k-means++ or DBSCAN initialisation, see
 :mod:`lfd_ros.models.gmm`) gives π, μ_x, Σ_x; the ``A_k`` are the joint least-squares fit
-of ``ẋ_n ≈ Σ_k h_k(x_n) A_k x_n`` for those gates, projected onto the stable set (the
-eigenvalues of the symmetric part clipped to ``≤ −2ε``, the skew part kept); ``C_k`` is the
-responsibility-weighted covariance of the residuals ``ẋ − A_k x``. For ``"mse"``, the
-stored ``C_k`` (which the objective does not see) is that of the final residuals weighted
-by ``h_k``.
+of ``ẋ_n ≈ Σ_k h_k(x_n) A_k x_n`` for those gates *under the constraint*
+``A_k + A_kᵀ ⪯ −2ε I`` — a convex problem, solved by accelerated projected gradient
+(:func:`_stable_least_squares`) from the unconstrained solution projected onto the stable
+set (the eigenvalues of the symmetric part clipped to ``≤ −2ε``, the skew part kept). The
+projection alone, the initial guess of earlier versions, can be far from the constrained
+optimum: on 3-D reaches (``lfd_ros.data.synthetic.reach_3d``, the reach_3d bag) at K = 12
+it started L-BFGS-B at objectives of 28–311 (scaled units; the zero field scores D + λ = 4)
+and ended 1000 iterations at 0.43–17; from the constrained solution they start below 1
+and end at 0.39–0.61. On LASA (K = 5) it lowers the benchmark's RMSE from 3.98 to 3.93
+mm/s, e-dot unchanged. The likelihood objective starts from the projection, as before:
+from the constrained solution its fits end in the same optimum on 18 of the 26 LASA
+shapes and a worse one on Khamesh. ``C_k`` is the responsibility-weighted covariance of
+the residuals ``ẋ − A_k x``. For ``"mse"``, the stored ``C_k`` (which the objective does
+not see) is that of the final residuals weighted by ``h_k``.
 
 **Certificate**: after every fit (and on loading), ``A_k = Σ_ẋx^k (Σ_x^k)⁻¹`` is recomputed
 from the stored covariances — the matrices the velocity field then uses — and
@@ -105,7 +114,7 @@ from scipy.optimize import minimize
 from scipy.special import logsumexp
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
-from lfd_ros.evaluation import metrics
+from lfd_ros.metrics import dtw_distance
 from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
 from lfd_ros.models.gmm import (
     ConvergenceWarning,
@@ -120,6 +129,7 @@ from lfd_ros.models.gmr import (
     _mixture_fields,
     fit_stride,
 )
+from lfd_ros.models.reproduction_selection import select_by_reproduction
 
 FloatArray = NDArray[np.float64]
 Objective = Literal["mse", "likelihood"]
@@ -152,13 +162,18 @@ DEFAULT_DIRECTION_WEIGHT: dict[str, float] = {"mse": 1.0, "likelihood": 0.0}
 #: √δ at the default δ = 1e-6.
 STILL_FRACTION = 1e-3
 
-#: Candidate K of the automatic choice (``select_n_components(criterion="gmm_bic")``).
+#: Candidate K of the BIC choice (``select_n_components(criterion="gmm_bic")``, the
+#: pipeline's ``n_components = 0`` with ``k_selection: bic``).
 AUTO_CANDIDATES: tuple[int, ...] = tuple(range(3, 13))
 
 _LOG_DIAG_BOUNDS = (math.log(1e-4), math.log(1e3))
 _LOGIT_BOUNDS = (-30.0, 30.0)
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _DIRECTION_ETA = 1e-3
+#: log of the smallest weight computed by :func:`_exp_weights` (e^−40 ≈ 4e-18).
+#: Largest number of FISTA steps of the initial guess (:func:`_stable_least_squares`).
+_INIT_MAX_ITER = 300
+_LOG_WEIGHT_FLOOR = -40.0
 
 
 def stability_certificate(a: FloatArray) -> FloatArray:
@@ -172,7 +187,11 @@ def stability_certificate(a: FloatArray) -> FloatArray:
 
 
 class _Layout:
-    """Packing of the SEDS parameters into one vector (all components at once)."""
+    """Packing of the SEDS parameters into one vector (all components at once).
+
+    The maps between the vector and the (K, D, D) matrices use flat indices computed once,
+    so that each is a single gather or scatter (the objective calls them every
+    evaluation)."""
 
     def __init__(self, k: int, d: int, likelihood: bool) -> None:
         self.k, self.d, self.likelihood = k, d, likelihood
@@ -190,6 +209,14 @@ class _Layout:
             start += size
         self.size = start
         self.nt, self.ns = nt, ns
+        # Flat indices into a (K, D, D) array, component-major like the parameters.
+        base = (np.arange(k) * d * d)[:, None]
+        self._tri_flat = (base + self.tri[0] * d + self.tri[1]).ravel()  # (K·nt,)
+        self._tri_diag = np.flatnonzero(np.tile(self.diag, k))  # diagonal entries of those
+        self._tri_diag_flat = self._tri_flat[self._tri_diag]
+        self._upper_flat = (base + self.skew[0] * d + self.skew[1]).ravel()  # (K·ns,)
+        self._lower_flat = (base + self.skew[1] * d + self.skew[0]).ravel()
+        self._eye_flat = (base + np.arange(d) * (d + 1)).ravel()  # (K·D,)
 
     def bounds(self) -> list[tuple[float | None, float | None]]:
         lower = np.full(self.size, -np.inf)
@@ -208,17 +235,17 @@ class _Layout:
 
     def triangular(self, values: FloatArray) -> FloatArray:
         """(K, nt) parameters → lower-triangular (K, D, D) with ``exp`` diagonal."""
-        vals = values.reshape(self.k, self.nt).copy()
-        vals[:, self.diag] = np.exp(vals[:, self.diag])
-        out = np.zeros((self.k, self.d, self.d))
-        out[:, self.tri[0], self.tri[1]] = vals
-        return out
+        vals = np.array(values, dtype=float).ravel()
+        vals[self._tri_diag] = np.exp(vals[self._tri_diag])
+        out = np.zeros(self.k * self.d * self.d)
+        out[self._tri_flat] = vals
+        return out.reshape(self.k, self.d, self.d)
 
     def triangular_grad(self, grad_l: FloatArray, lower: FloatArray) -> FloatArray:
         """Chain rule of :meth:`triangular`: dJ/dL (K, D, D) → dJ/dvalues (K·nt,)."""
-        g = grad_l[:, self.tri[0], self.tri[1]]
-        g[:, self.diag] *= lower[:, self.tri[0][self.diag], self.tri[1][self.diag]]
-        return g.ravel()
+        g = grad_l.reshape(-1)[self._tri_flat]
+        g[self._tri_diag] *= lower.reshape(-1)[self._tri_diag_flat]
+        return g
 
     def triangular_inverse(self, lower: FloatArray) -> FloatArray:
         """Lower-triangular (K, D, D) with positive diagonal → parameters (K·nt,)."""
@@ -229,16 +256,19 @@ class _Layout:
     def a_matrices(self, theta: FloatArray, eps: float) -> tuple[FloatArray, FloatArray]:
         """``A_k = −(B Bᵀ + ε I) + (S − Sᵀ)``; returns (A, B), both (K, D, D)."""
         b = self.part(theta, "b").reshape(self.k, self.d, self.d)
-        skew = np.zeros((self.k, self.d, self.d))
-        skew[:, self.skew[0], self.skew[1]] = self.part(theta, "s").reshape(self.k, self.ns)
-        a = -(b @ np.swapaxes(b, 1, 2)) - eps * np.eye(self.d) + skew - np.swapaxes(skew, 1, 2)
-        return a, b
+        s = self.part(theta, "s")
+        a = np.negative(b @ np.swapaxes(b, 1, 2)).reshape(-1)
+        a[self._eye_flat] -= eps
+        a[self._upper_flat] += s
+        a[self._lower_flat] -= s
+        return a.reshape(self.k, self.d, self.d), b
 
     def a_grad(self, grad_a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
         """dJ/dA (K, D, D) → (dJ/dB flattened, dJ/dS entries flattened)."""
         g_b = -(grad_a + np.swapaxes(grad_a, 1, 2)) @ b
-        g_s = grad_a[:, self.skew[0], self.skew[1]] - grad_a[:, self.skew[1], self.skew[0]]
-        return g_b.ravel(), g_s.ravel()
+        flat = grad_a.reshape(-1)
+        g_s = flat[self._upper_flat] - flat[self._lower_flat]
+        return g_b.ravel(), g_s
 
 
 def _spd_inverse(cov: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -251,90 +281,141 @@ def _spd_inverse(cov: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 
 class _Problem:
-    """SEDS objective and analytic gradient on scaled samples X, V of shape (N, D)."""
+    """SEDS objective and analytic gradient on scaled samples X, V of shape (N, D).
+
+    Vectorised over samples and components at once, with no Python loop over either. The
+    per-sample arrays are laid out sample-last — (D, N), (K, N), (K, D, N) — so that every
+    elementwise operation runs along N contiguous samples (not along D = 2 or 3), and the
+    sums over samples are matrix products:
+
+    * the log gates are linear in the sample features ``φ_n = [1, x_n, vec(x_n x_nᵀ)]``
+      (F = 1 + D + D², computed once): ``log_gate_kn = w_k · φ_n`` with
+      ``w_k = [α_k − ½ log|Σ_k| − ½ μ_kᵀ P_k μ_k, P_k μ_k, −½ vec(P_k)]``, ``P_k = Σ_k⁻¹``,
+      so all K × N of them are one (K, F) × (F, N) product; their gradient needs only the
+      moments ``Σ_n g_kn φ_n`` of ``g = dJ/dlog_gate``, one (K, N) × (N, F) product;
+    * for "mse", ``f_n = Σ_k h_kn A_k x_n`` is one (D, KD) × (KD, N) product with the
+      stacked ``h_kn x_n``; with ``o_n = vec(dJ/df_n x_nᵀ)``, both ``dJ/df_n · A_k x_n``
+      and ``dJ/dA_k = Σ_n h_kn dJ/df_n x_nᵀ`` are products with the (D², N) matrix of
+      the ``o_n``.
+
+    Expanding ``(x − μ)ᵀ P (x − μ)`` costs an absolute rounding error of about
+    ``ε_machine ‖x‖² ‖P‖`` ≤ 1e-16 · 10 · 1/δ ≈ 1e-9 in a log gate (scaled units,
+    ``Σ_k ⪰ δ I``), far below what the optimisation resolves.
+    """
 
     def __init__(self, x: FloatArray, v: FloatArray, k: int, objective: str,
                  eps: float, delta: float, direction_weight: float = 0.0) -> None:
-        self.X, self.V = x, v
-        self.n, self.d = x.shape
+        self.X, self.V = np.asarray(x, float), np.asarray(v, float)
+        self.n, self.d = self.X.shape
         self.layout = _Layout(k, self.d, objective == "likelihood")
         self.objective, self.eps, self.delta = objective, eps, delta
         self.eye = np.eye(self.d)
         self.direction_weight = float(direction_weight)
-        speed = np.linalg.norm(v, axis=1)
+        n, d = self.n, self.d
+        self.Xt, self.Vt = np.ascontiguousarray(self.X.T), np.ascontiguousarray(self.V.T)
+        speed = np.sqrt(np.sum(self.Vt * self.Vt, axis=0))
         moving = speed > 0.0
-        # ẋ_n / ‖ẋ_n‖ (zero for the appended zero-velocity sample, which has no direction)
-        self.V_unit = np.where(moving[:, None], v / np.where(moving, speed, 1.0)[:, None], 0.0)
+        # ẋ_n / ‖ẋ_n‖, (D, N) (zero for the appended zero-velocity sample: no direction)
+        self.Vt_unit = np.where(moving, self.Vt / np.where(moving, speed, 1.0), 0.0)
         self.moving = moving
+        # φ_n = [1, x_n, vec(x_n x_nᵀ)] as the rows of (N, F) and the columns of (F, N)
+        xt = self.Xt
+        self.phi_t = np.vstack([np.ones((1, n)), xt,
+                                (xt[:, None, :] * xt[None, :, :]).reshape(d * d, n)])
+        self.phi = np.ascontiguousarray(self.phi_t.T)
 
-    def gates(self, theta: FloatArray) -> tuple[Any, ...]:
-        """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_nk``, shape (K, N), and intermediates.
-
-        Arrays are laid out component-first, (K, N, D), so that every product is one
-        batched matmul.
-        """
-        lay = self.layout
-        mu = lay.part(theta, "mu").reshape(lay.k, self.d)
+    def gate_weights(self, theta: FloatArray) -> tuple[FloatArray, ...]:
+        """Weights ``W`` (K, F) of the log gates ``W φ`` (class docstring), and the
+        intermediates ``(μ, L, P, P μ)``, (K, D), (K, D, D), (K, D, D), (K, D)."""
+        lay, d = self.layout, self.d
+        mu = lay.part(theta, "mu").reshape(lay.k, d)
         lx = lay.triangular(lay.part(theta, "lx"))
         sigma = lx @ np.swapaxes(lx, 1, 2) + self.delta * self.eye
         precision, log_det = _spd_inverse(sigma)
-        diff = self.X[None, :, :] - mu[:, None, :]
-        p_diff = diff @ precision  # Σ⁻¹ (x − μ), precision symmetric
-        maha = _dot_last(diff, p_diff)
-        log_gate = (lay.part(theta, "alpha") - 0.5 * log_det)[:, None] - 0.5 * maha
-        return log_gate, mu, lx, precision, p_diff
+        p_mu = (precision @ mu[:, :, None])[:, :, 0]
+        w = np.empty((lay.k, 1 + d + d * d))
+        w[:, 0] = lay.part(theta, "alpha") - 0.5 * log_det - 0.5 * np.sum(mu * p_mu, axis=1)
+        w[:, 1:1 + d] = p_mu
+        w[:, 1 + d:] = -0.5 * precision.reshape(lay.k, d * d)
+        return w, mu, lx, precision, p_mu
+
+    def gates(self, theta: FloatArray) -> tuple[Any, ...]:
+        """Log gate terms ``α_k − ½ log|Σ_k| − ½ maha_kn``, shape (K, N), and the
+        intermediates ``(μ, L, P, P μ)`` of :meth:`gate_weights`."""
+        w, *rest = self.gate_weights(theta)
+        return (w @ self.phi_t, *rest)
+
+    def _gate_grad(self, g: FloatArray, mu: FloatArray, lx: FloatArray, precision: FloatArray,
+                   p_mu: FloatArray, grad: FloatArray) -> FloatArray:
+        """``g = dJ/dlog_gate`` (K, N) → dJ/dμ, dJ/dL into ``grad``; returns ``Σ_n g_kn``.
+
+        With the moments ``m0 = Σ_n g_kn``, ``m1 = Σ_n g_kn x_n``, ``m2 = Σ_n g_kn x_n x_nᵀ``
+        and ``S_k = Σ_n g_kn (x_n − μ_k)(x_n − μ_k)ᵀ = m2 − m1 μᵀ − μ m1ᵀ + m0 μ μᵀ``:
+        ``dJ/dμ_k = P (m1 − m0 μ)``, ``dJ/dΣ_k = ½ (P S P − m0 P)``.
+        """
+        lay, d, k = self.layout, self.d, self.layout.k
+        moments = g @ self.phi  # (K, F)
+        m0 = moments[:, 0]
+        m1 = moments[:, 1:1 + d]
+        cross = m1[:, :, None] * mu[:, None, :]
+        scatter = (moments[:, 1 + d:].reshape(k, d, d) - cross - np.swapaxes(cross, 1, 2)
+                   + m0[:, None, None] * (mu[:, :, None] * mu[:, None, :]))
+        grad[lay.slices["mu"]] = ((precision @ m1[:, :, None])[:, :, 0]
+                                  - m0[:, None] * p_mu).ravel()
+        grad_sigma = 0.5 * (precision @ scatter @ precision - m0[:, None, None] * precision)
+        grad[lay.slices["lx"]] = lay.triangular_grad(2.0 * grad_sigma @ lx, lx)
+        return m0
 
     def value_and_grad(self, theta: FloatArray) -> tuple[float, FloatArray]:
         """J(θ) and dJ/dθ (see the module docstring for J)."""
-        lay = self.layout
-        log_gate, _, lx, precision, p_diff = self.gates(theta)
+        lay, n, d, k = self.layout, self.n, self.d, self.layout.k
+        w, mu, lx, precision, p_mu = self.gate_weights(theta)
         a, b = lay.a_matrices(theta, self.eps)
-        y = self.X[None, :, :] @ np.swapaxes(a, 1, 2)  # A_k x_n, (K, N, D)
         grad = np.empty(lay.size)
+        xt = self.Xt
+        log_gate = w @ self.phi_t  # (K, N)
         if self.objective == "mse":
-            h = _softmax_rows(log_gate)
-            f = (h[:, :, None] * y).sum(axis=0)
-            e = f - self.V
-            value = float(_dot_last(e, e).sum() / self.n)
-            df = (2.0 / self.n) * e  # dJ/df_n
+            h = _exp_weights(log_gate - log_gate.max(axis=0))
+            h /= h.sum(axis=0)
+            hx = (h[:, None, :] * xt[None, :, :]).reshape(k * d, n)  # h_kn x_n
+            f = a.transpose(1, 0, 2).reshape(d, k * d) @ hx  # Σ_k h_kn A_k x_n, (D, N)
+            e = f - self.Vt
+            value = float(np.vdot(e, e)) / n
+            df = (2.0 / n) * e  # dJ/df_n
             if self.direction_weight > 0.0:
-                term, d_term = _direction_term(f, self.V_unit, self.moving)
+                term, d_term = _direction_term(f, self.Vt_unit, self.moving)
                 value += self.direction_weight * term
                 df += self.direction_weight * d_term
-            # dJ/dA_k = Σ_n h_nk (dJ/df_n) x_nᵀ ; dJ/dlog_gate_nk = h_nk dJ/df_n·(y_nk − f_n)
-            grad_a = np.swapaxes(h[:, :, None] * df[None], 1, 2) @ self.X
-            g = h * (_dot_last(y, df[None]) - _dot_last(f, df)[None, :])
-            grad[lay.slices["alpha"]] = g.sum(axis=1)
+            outer = (df[:, None, :] * xt[None, :, :]).reshape(d * d, n)  # vec(dJ/df_n x_nᵀ)
+            # dJ/dlog_gate_kn = h_kn dJ/df_n·(A_k x_n − f_n); dJ/dA_k = Σ_n h_kn dJ/df_n x_nᵀ
+            g = h * (a.reshape(k, d * d) @ outer - np.sum(f * df, axis=0))
+            grad_a = (h @ outer.T).reshape(k, d, d)
+            grad[lay.slices["alpha"]] = self._gate_grad(g, mu, lx, precision, p_mu, grad)
         else:
             mc = lay.triangular(lay.part(theta, "lc"))
             cond = mc @ np.swapaxes(mc, 1, 2) + self.delta * self.eye
             c_inv, c_log_det = _spd_inverse(cond)
-            resid = self.V[None, :, :] - y
-            c_resid = resid @ c_inv
+            resid = self.Vt[None, :, :] - a @ xt  # ẋ_n − A_k x_n, (K, D, N)
+            c_resid = c_inv @ resid
             alpha = lay.part(theta, "alpha")
             top = float(alpha.max())
             log_norm_alpha = top + math.log(float(np.exp(alpha - top).sum()))
             # log π_k N(x; μ, Σ) N(v; A x, C), with log_gate = α_k − ½ log|Σ| − ½ maha
             log_joint = (log_gate - (log_norm_alpha + 0.5 * c_log_det + self.d * _LOG_2PI)[
-                :, None] - 0.5 * _dot_last(resid, c_resid))
+                :, None] - 0.5 * np.sum(resid * c_resid, axis=1))
             peak = log_joint.max(axis=0)
-            weights = np.exp(log_joint - peak)
+            weights = _exp_weights(log_joint - peak)
             total = weights.sum(axis=0)
             value = -float(np.mean(peak + np.log(total)))
-            g = -(weights / total) / self.n  # −r_nk / N
+            g = -(weights / total) / n  # −r_kn / N
             priors = np.exp(alpha - log_norm_alpha)
-            grad[lay.slices["alpha"]] = g.sum(axis=1) - priors * g.sum()
+            m0 = self._gate_grad(g, mu, lx, precision, p_mu, grad)
+            grad[lay.slices["alpha"]] = m0 - priors * m0.sum()
             # d log N(v; A x, C) / dA = C⁻¹ e xᵀ ; / dC = ½ (C⁻¹ e eᵀ C⁻¹ − C⁻¹)
-            gw = g[:, :, None] * c_resid
-            grad_a = np.swapaxes(gw, 1, 2) @ self.X
-            grad_c = 0.5 * (np.swapaxes(gw, 1, 2) @ c_resid - g.sum(axis=1)[:, None, None] * c_inv)
+            gw = g[:, None, :] * c_resid
+            grad_a = gw @ self.X
+            grad_c = 0.5 * (gw @ np.swapaxes(c_resid, 1, 2) - m0[:, None, None] * c_inv)
             grad[lay.slices["lc"]] = lay.triangular_grad(2.0 * grad_c @ mc, mc)
-        # Gates: d log_gate / dμ = Σ⁻¹ d ;  / dΣ = ½ (Σ⁻¹ d dᵀ Σ⁻¹ − Σ⁻¹)
-        gp = g[:, :, None] * p_diff
-        grad[lay.slices["mu"]] = gp.sum(axis=1).ravel()
-        grad_sigma = 0.5 * (np.swapaxes(gp, 1, 2) @ p_diff
-                            - g.sum(axis=1)[:, None, None] * precision)
-        grad[lay.slices["lx"]] = lay.triangular_grad(2.0 * grad_sigma @ lx, lx)
         g_b, g_s = lay.a_grad(grad_a, b)
         grad[lay.slices["b"]] = g_b
         grad[lay.slices["s"]] = g_s
@@ -354,8 +435,10 @@ class _Problem:
         theta[lay.slices["lx"]] = _bounded_log_diag(lay, np.linalg.cholesky(sigma_x))
         log_gate, *_ = self.gates(theta)
         h = _softmax_rows(log_gate).T
-        a = _joint_least_squares(self.X, self.V, h)
-        a = _project_stable(a, 2.0 * self.eps)
+        # "mse": the constrained least-squares solution; "likelihood": its starting point,
+        # the projected unconstrained one (module docstring, "Initial guess")
+        a = _stable_least_squares(self.X, self.V, h, 2.0 * self.eps,
+                                  0 if lay.likelihood else _INIT_MAX_ITER)
         sym = -0.5 * (a + np.swapaxes(a, 1, 2)) - self.eps * self.eye
         w, q = np.linalg.eigh(sym)
         b = q * np.sqrt(np.maximum(w, 0.0))[:, None, :]
@@ -372,24 +455,34 @@ class _Problem:
 def _direction_term(f: FloatArray, v_unit: FloatArray,
                     moving: NDArray[np.bool_]) -> tuple[float, FloatArray]:
     """``(1/N) Σ_n (1 − cos∠(f_n, ẋ_n))`` over the samples with ``ẋ_n ≠ 0`` (``moving``,
-    shape (N,)), and its gradient with respect to ``f``, (N, D).
+    shape (N,)), and its gradient with respect to ``f``; ``f`` and ``v_unit`` (the unit
+    ``ẋ_n``, zero where ``ẋ_n = 0``) and the gradient are laid out (D, N).
 
     ``cos = f·u / ‖f‖_η`` with ``u = ẋ/‖ẋ‖`` and the smoothed norm
     ``‖f‖_η = sqrt(‖f‖² + η²)``, η = 1e-3 (scaled units), so the term stays differentiable
     where ``f = 0``; ``d cos/d f = (u − cos f/‖f‖_η) / ‖f‖_η``. Samples with ``u = 0``
     have ``cos = 0`` and a zero gradient, so they drop out of both.
     """
-    n = f.shape[0]
-    norm = np.sqrt(_dot_last(f, f) + _DIRECTION_ETA**2)
-    cosine = _dot_last(f, v_unit) / norm
-    value = float(np.sum((1.0 - cosine)[moving]) / n)
-    grad = -(v_unit - (cosine / norm)[:, None] * f) / (n * norm[:, None])
+    n = f.shape[1]
+    norm = np.sqrt(np.sum(f * f, axis=0) + _DIRECTION_ETA**2)
+    cosine = np.sum(f * v_unit, axis=0) / norm
+    value = float(np.count_nonzero(moving) - np.sum(cosine)) / n
+    grad = ((cosine / norm) * f - v_unit) / (n * norm)
     return value, grad
 
 
-def _dot_last(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Dot product over the last axis, ``Σ_i a[..., i] b[..., i]``."""
-    return np.einsum("...i,...i->...", a, b)
+def _exp_weights(log_w: FloatArray) -> FloatArray:
+    """``exp(log_w)`` for ``log_w ≤ 0`` (log weights relative to their largest), with the
+    ones below :data:`_LOG_WEIGHT_FLOOR` set to 0 rather than computed.
+
+    Such a weight is below 4e-18 of the largest one, under the rounding of the sums it
+    enters (and of the gradients they give), so it changes nothing but the time: ``exp``
+    of far-away components (log weights down to −1e6 on thin components) takes libm's slow
+    underflow path, several times the cost of the others.
+    """
+    out = np.zeros_like(log_w)
+    np.exp(log_w, out=out, where=log_w > _LOG_WEIGHT_FLOOR)
+    return out
 
 
 def _softmax_rows(log_w: FloatArray) -> FloatArray:
@@ -409,15 +502,44 @@ def _bounded_log_diag(layout: _Layout, lower: FloatArray) -> FloatArray:
     return values.ravel()
 
 
-def _joint_least_squares(x: FloatArray, v: FloatArray, h: FloatArray) -> FloatArray:
-    """``argmin Σ_n ‖Σ_k h_nk A_k x_n − v_n‖²`` (ridge 1e-8), shape (K, D, D)."""
+def _stable_least_squares(x: FloatArray, v: FloatArray, h: FloatArray, margin: float,
+                          max_iter: int = _INIT_MAX_ITER) -> FloatArray:
+    """``argmin Σ_n ‖Σ_k h_nk A_k x_n − v_n‖²`` (ridge 1e-8) subject to
+    ``A_k + A_kᵀ ⪯ −2 margin I`` for every k, shape (K, D, D).
+
+    A convex least-squares problem on a convex set, solved by FISTA (accelerated projected
+    gradient, with the gradient restart of O'Donoghue & Candès 2015): the step is
+    ``1/λ_max`` of the (KD × KD) Gram matrix, and :func:`_project_stable` is the exact
+    Frobenius projection onto the set (the symmetric and skew parts are orthogonal, and
+    clipping the eigenvalues projects the symmetric part). It starts from the projected
+    unconstrained solution — the initial guess of earlier versions, which on 3-D reaches
+    left initial objectives of 30–300 (scaled units) where this gives below 1 — and
+    stops after ``max_iter`` steps or when a step moves A by less than 1e-9 of its norm
+    (30–100 steps on LASA, a few ms). ``max_iter = 0`` returns that starting point.
+    """
     n, d = x.shape
     k = h.shape[1]
     phi = (h[:, :, None] * x[:, None, :]).reshape(n, k * d)
     gram = phi.T @ phi
     gram.flat[:: k * d + 1] += 1e-8 * (np.trace(gram) / (k * d) + 1.0)
-    w = np.linalg.solve(gram, phi.T @ v)  # (K·D, D): v = wᵀ φ
-    return w.reshape(k, d, d).transpose(0, 2, 1)
+    rhs = phi.T @ v  # (K·D, D): v_n ≈ wᵀ φ_n with w = [A_1ᵀ; …; A_Kᵀ]
+    w = np.linalg.solve(gram, rhs)
+    current = _project_stable(w.reshape(k, d, d).transpose(0, 2, 1), margin)
+    step = 1.0 / float(np.linalg.eigvalsh(gram)[-1])
+    ahead, t = current, 1.0
+    for _ in range(max_iter):
+        w = ahead.transpose(0, 2, 1).reshape(k * d, d)
+        moved = w - step * (gram @ w - rhs)
+        new = _project_stable(moved.reshape(k, d, d).transpose(0, 2, 1), margin)
+        change = new - current
+        if np.sum((ahead - new) * change) > 0.0:  # momentum against the descent: restart
+            t = 1.0
+        t_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
+        ahead = new + ((t - 1.0) / t_next) * change
+        current, t = new, t_next
+        if np.sqrt(np.sum(change * change)) <= 1e-9 * (np.sqrt(np.sum(new * new)) + 1e-300):
+            break
+    return current
 
 
 def _project_stable(a: FloatArray, margin: float) -> FloatArray:
@@ -909,20 +1031,16 @@ def _bic(model: SEDS, data: DSData) -> float:
     return float(-2.0 * log_l + model.n_parameters() * math.log(x.shape[0]))
 
 
-def _dtw(a: FloatArray, b: FloatArray) -> float:
-    """Exact DTW distance of :mod:`lfd_ros.evaluation.metrics` (``dtw_distance``, or ``dtw``)."""
-    function = getattr(metrics, "dtw_distance", None) or metrics.dtw
-    return float(function(a, b))
-
-
 def _mean_dtw(model: SEDS, data: DSData, max_points: int = 200) -> float:
-    """Mean DTW distance between each demonstration and the reproduction from its start."""
+    """Mean exact DTW distance (:func:`lfd_ros.metrics.dtw_distance`) between each
+    demonstration the model was fitted on and its reproduction from the same start, each
+    subsampled to at most ``max_points`` points (the in-sample ``"dtw"`` criterion)."""
     distances = []
     for x in data.positions:
         _, path, _ = model.reproduce(x[0] + model.target_)
         stride_d = max(1, math.ceil(x.shape[0] / max_points))
         stride_r = max(1, math.ceil(path.shape[0] / max_points))
-        distances.append(_dtw(path[::stride_r] - model.target_, x[::stride_d]))
+        distances.append(dtw_distance(path[::stride_r] - model.target_, x[::stride_d]))
     return float(np.mean(distances))
 
 
@@ -950,7 +1068,26 @@ def gmm_bic_scores(data: DSData, candidates: Iterable[int], template: SEDS
     return scores, mixtures
 
 
-Criterion = Literal["gmm_bic", "bic", "dtw"]
+#: The optimiser of the held-out fits of the ``"reproduction"`` criterion
+#: (:func:`screening_model`): L-BFGS-B to this ``tol`` at least and at most this many
+#: iterations (their scores need not be exact; the final fit keeps its own settings).
+SCREENING_TOL = 1e-6
+SCREENING_MAX_ITER = 300
+
+
+def screening_model(model: SEDS) -> SEDS:
+    """``model`` for a held-out fit of the ``"reproduction"`` criterion: ``tol`` raised to
+    :data:`SCREENING_TOL` and ``max_iter`` capped at :data:`SCREENING_MAX_ITER` (a looser
+    setting of the model's own is kept). Measured on the bundled bags it halves the time
+    of the choice and leaves the chosen K within the noise of the scores."""
+    model.tol = max(float(model.tol), SCREENING_TOL)
+    model.max_iter = min(int(model.max_iter), SCREENING_MAX_ITER)
+    return model
+
+
+Criterion = Literal["reproduction", "gmm_bic", "bic", "dtw"]
+#: The criteria of :func:`select_n_components`.
+CRITERIA: tuple[str, ...] = ("reproduction", "gmm_bic", "bic", "dtw")
 
 
 def select_n_components(
@@ -964,22 +1101,33 @@ def select_n_components(
     The reference paper found no monotonic relation between K and the DTW distance of
     reproductions to demonstrations, so K is chosen by a sweep:
 
-    * ``"gmm_bic"`` (recommended, used for ``n_components = 0`` by the pipeline with
-      :data:`AUTO_CANDIDATES`): the BIC ``−2 log L + p ln N`` of the plain EM Gaussian
-      mixture of the joint fitting samples ``[x; ẋ]`` (:func:`gmm_bic_scores`). Only EM is
-      run per candidate; SEDS is fitted once, at the chosen K, from that very mixture;
+    * ``"reproduction"`` (recommended, used for ``n_components = 0`` by the pipeline with
+      :data:`lfd_ros.models.reproduction_selection.DEFAULT_CANDIDATES` = 1 … 8): the reference
+      paper's criterion, held out —
+      :func:`~lfd_ros.models.reproduction_selection.select_by_reproduction`: per K, SEDS fitted
+      without each of 3 folds of the demonstrations (one per demonstration for 2 or 3),
+      every held-out demonstration, translated to end at the target, reproduced from its
+      start and scored by the exact DTW distance; the smallest K whose mean distance is
+      within 5 % of the lowest; then one fit on all demonstrations at that K. The held-out
+      fits are :func:`screening_model` s. ``candidates`` must be increasing; those that
+      fail to fit are skipped;
+    * ``"gmm_bic"`` (``k_selection: bic`` of the pipeline, with :data:`AUTO_CANDIDATES`):
+      the BIC ``−2 log L + p ln N`` of the plain EM Gaussian mixture of the joint fitting
+      samples ``[x; ẋ]`` (:func:`gmm_bic_scores`). Only EM is run per candidate; SEDS is
+      fitted once, at the chosen K, from that very mixture. It scores the density of
+      ``[x; ẋ]``, not the reproduction, and picks large K on smooth demonstrations;
     * ``"bic"``: the BIC of each fitted SEDS model's own joint mixture (one SEDS fit per
       candidate). For the ``"mse"`` objective this is noisy: that fit is not a density fit;
     * ``"dtw"``: one SEDS fit per candidate, every demonstration reproduced from its start
       and the DTW distances averaged (each trajectory subsampled to at most 200 points;
-      position units).
+      position units): in sample, the fit saw the demonstrations it is scored on.
 
     Parameters
     ----------
     demos : DemonstrationSet, Demonstration or iterable of them
     candidates : sequence of int
         K values to try (those larger than the samples are skipped).
-    criterion : {"gmm_bic", "bic", "dtw"}
+    criterion : {"reproduction", "gmm_bic", "bic", "dtw"}
     **params
         Other :class:`SEDS` hyperparameters. ``n_init`` applies to the SEDS fits only:
         with ``"gmm_bic"`` the selection (one EM mixture per candidate, seeded with
@@ -993,10 +1141,17 @@ def select_n_components(
     scores : dict of int to float
         Score of every K tried (lower is better).
     """
-    if criterion not in ("gmm_bic", "bic", "dtw"):
-        raise ValueError(f"criterion must be 'gmm_bic', 'bic' or 'dtw', got {criterion!r}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {', '.join(map(repr, CRITERIA))}, got "
+                         f"{criterion!r}")
     template = SEDS(**params)
     template._check_hyperparameters()
+    if criterion == "reproduction":
+        model, selection = select_by_reproduction(
+            demos, candidates, lambda k: SEDS(**{**params, "n_components": k}),
+            screening_factory=lambda k: screening_model(SEDS(**{**params, "n_components": k})))
+        assert isinstance(model, SEDS)
+        return model, dict(selection.scores)
     data = prepare_ds_data(demos, shift_to_target=template.shift_to_target,
                            trim_speed=template.trim_speed)
     limit = data.stacked(fit_stride(data.n_samples, template.max_samples))[0].shape[0]

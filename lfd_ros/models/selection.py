@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from lfd_ros.evaluation.metrics import dtw_distance
+from lfd_ros.metrics import dtw_distance
 from lfd_ros.models.dmp import DMP
 from lfd_ros.models.inputs import DemonstrationsLike, as_demonstration_set
 
@@ -116,7 +116,7 @@ def select_n_weights(
     For each candidate N a :class:`DMP` (``n_weights=N``, other hyperparameters from
     ``dmp_parameters``) is fitted to all demonstrations, rolled out from each one's start
     to its goal on its own time grid, and scored by the mean exact DTW distance to it
-    (Euclidean, :func:`lfd_ros.evaluation.metrics.dtw_distance`). See :func:`elbow` for the rule.
+    (Euclidean, :func:`lfd_ros.metrics.dtw_distance`). See :func:`elbow` for the rule.
 
     Returns
     -------

@@ -1,19 +1,15 @@
-"""Distances between a reproduced trajectory and a demonstration, and errors of a
-dynamical system's velocities.
+"""Dynamic time warping with the Euclidean local cost: the reference paper's distance
+between a reproduction and a demonstration (Sec. IV.A), which may differ in length.
 
-* :func:`dtw_distance` (alias :func:`dtw`) — exact dynamic time warping (Sakoe & Chiba
-  1978) with the Euclidean distance, the reference paper's metric (Sec. IV.A):
-  trajectories may differ in length.
+* :func:`dtw_distance` (alias :func:`dtw`) — exact DTW (Sakoe & Chiba 1978), O(n m) time,
+  O(m) memory;
 * :func:`fastdtw_distance` / :func:`fastdtw_path` — FastDTW (Salvador & Chan 2007), the
   multi-resolution approximation of the same DTW (an upper bound on it) in O(n·radius)
-  time and memory.
-* :func:`rmse` — root-mean-square error on a common time grid.
-* :func:`edot` — the velocity error measure of SEDS (Khansari-Zadeh & Billard 2011).
-* :func:`swept_error_area` — the swept error area, SEA (Khansari-Zadeh & Billard 2014).
+  time and memory, built on the DTW restricted to a window of cells.
 
 All take arrays of shape (T, D) (a 1-D array is one dimension) or
-:class:`~lfd_ros.data.demonstration.Demonstration` objects (their positions; for
-:func:`edot`, velocity arrays). See ``docs/metrics.md``.
+:class:`~lfd_ros.data.demonstration.Demonstration` objects (their positions). See
+``docs/metrics.md``.
 """
 
 from __future__ import annotations
@@ -25,43 +21,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.distance import cdist
 
 from lfd_ros.data.demonstration import Demonstration
+from lfd_ros.metrics.paths import FloatArray, check_pair
 
-__all__ = [
-    "dtw",
-    "dtw_distance",
-    "edot",
-    "fastdtw_distance",
-    "fastdtw_path",
-    "rmse",
-    "swept_error_area",
-]
-
-FloatArray = NDArray[np.float64]
+__all__ = ["dtw", "dtw_distance", "fastdtw_distance", "fastdtw_path"]
 
 #: Rows of the cost matrix computed per block (bounds memory to ~8 MB per block).
 _BLOCK_CELLS = 1_000_000
-
-
-def _as_path(name: str, value: ArrayLike | Demonstration) -> FloatArray:
-    array = value.positions if isinstance(value, Demonstration) else np.asarray(value, float)
-    if array.ndim == 1:
-        array = array[:, None]
-    if array.ndim != 2:
-        raise ValueError(f"{name} must have shape (T, D), got {array.shape}")
-    if array.shape[0] == 0:
-        raise ValueError(f"{name} is empty: a trajectory needs T >= 1 samples")
-    if not np.isfinite(array).all():
-        raise ValueError(f"{name} has a NaN or inf value")
-    return array
-
-
-def _check_pair(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration) -> tuple[
-    FloatArray, FloatArray
-]:
-    x, y = _as_path("a", a), _as_path("b", b)
-    if x.shape[1] != y.shape[1]:
-        raise ValueError(f"a has {x.shape[1]} dimensions but b has {y.shape[1]}")
-    return x, y
 
 
 def dtw_distance(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration) -> float:
@@ -86,7 +51,7 @@ def dtw_distance(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration) -> 
     float
         Total aligned distance, in the units of the positions.
     """
-    x, y = _check_pair(a, b)
+    x, y = check_pair(a, b)
     n, m = x.shape[0], y.shape[0]
     block = max(1, _BLOCK_CELLS // m)
     previous = np.empty(m)
@@ -278,7 +243,7 @@ def fastdtw_path(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration,
         same D with finite values.
     """
     size = _check_radius(radius)
-    x, y = _check_pair(a, b)
+    x, y = check_pair(a, b)
     return _fastdtw(x, y, size)
 
 
@@ -303,161 +268,6 @@ def fastdtw_distance(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration,
         Total aligned distance, in the units of the positions.
     """
     return fastdtw_path(a, b, radius)[0]
-
-
-def rmse(a: ArrayLike | Demonstration, b: ArrayLike | Demonstration) -> float:
-    """Root-mean-square Euclidean error ``sqrt(mean_t ‖a_t − b_t‖²)`` of two trajectories
-    sampled on the same grid, shape (T, D) each."""
-    x, y = _check_pair(a, b)
-    if x.shape != y.shape:
-        raise ValueError(
-            f"a has {x.shape[0]} samples but b has {y.shape[0]}: RMSE needs one time grid "
-            "(use dtw_distance)"
-        )
-    return float(np.sqrt(np.mean(np.sum((x - y) ** 2, axis=1))))
-
-
-# ---------------------------------------------------------------------- dynamical systems
-
-
-def _check_weight(name: str, value: float) -> float:
-    number = float(value)
-    if not np.isfinite(number) or number < 0.0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return number
-
-
-def edot(velocities: ArrayLike, predicted: ArrayLike, r: float = 0.6, q: float = 0.4,
-         eps: float = 1e-12) -> float:
-    """Velocity error of a dynamical system, the measure of SEDS (Khansari-Zadeh & Billard
-    2011, the error used to compare the models in its experiments).
-
-    With ``ẋ_t`` the demonstrated velocities and ``ẋ̂_t = f(x_t)`` the model's velocities
-    at the demonstrated positions, ``T`` samples (of all demonstrations, concatenated)::
-
-        e = 1/T Σ_t sqrt( r (1 − ẋ_tᵀ ẋ̂_t / (‖ẋ_t‖ ‖ẋ̂_t‖ + ε))²
-                          + q (ẋ_t − ẋ̂_t)ᵀ (ẋ_t − ẋ̂_t) / (‖ẋ_t‖ ‖ẋ̂_t‖ + ε) )
-
-    The first term penalises the direction (``1 − cos`` of the angle between both), the
-    second the difference relative to the speeds; ``r`` and ``q`` weigh them (the paper
-    uses r = 0.6, q = 0.4), ``ε`` avoids a division by zero. Unitless: invariant to a
-    common scaling ``c > 0`` of both velocity sets and to a rotation of both. 0 when
-    ``ẋ̂ = ẋ ≠ 0``; for equal speeds it is ``sqrt(4r + 4q)`` (= 2 for r + q = 1) when
-    opposite and ``sqrt(r + 2q)`` when orthogonal. Note that a sample where both are exactly
-    zero (a demonstration at rest) contributes ``sqrt(r)``, as in the formula; drop at-rest
-    samples before calling when that matters.
-
-    Khansari-Zadeh, S. M. and Billard, A. (2011), "Learning stable nonlinear dynamical
-    systems with Gaussian mixture models", IEEE Transactions on Robotics 27(5), 943–957.
-
-    Parameters
-    ----------
-    velocities : array_like, shape (T, D)
-        Demonstrated velocities ẋ, units per s (1-D: one dimension).
-    predicted : array_like, shape (T, D)
-        The model's velocities ẋ̂ at the demonstrated positions, same units.
-    r, q : float, default 0.6, 0.4
-        Weights of the direction and magnitude terms, >= 0.
-    eps : float, default 1e-12
-        Regulariser of the denominators, >= 0 (units per s squared).
-
-    Returns
-    -------
-    float
-        Mean error, unitless.
-    """
-    for name, value in (("velocities", velocities), ("predicted", predicted)):
-        if isinstance(value, Demonstration):  # its positions are not velocities
-            raise ValueError(f"{name} must be a velocity array (T, D), got a Demonstration")
-    observed, model = _as_path("velocities", velocities), _as_path("predicted", predicted)
-    if observed.shape != model.shape:
-        raise ValueError(
-            f"velocities has shape {observed.shape} but predicted has {model.shape}: edot "
-            "needs the model's velocity at each demonstrated sample"
-        )
-    weight_r, weight_q = _check_weight("r", r), _check_weight("q", q)
-    regulariser = _check_weight("eps", eps)
-    speeds = np.linalg.norm(observed, axis=1) * np.linalg.norm(model, axis=1) + regulariser
-    with np.errstate(divide="ignore", invalid="ignore"):  # 0/0 only when eps = 0
-        cosine = np.einsum("ij,ij->i", observed, model) / speeds
-        difference = observed - model
-        relative = np.einsum("ij,ij->i", difference, difference) / speeds
-    return float(np.mean(np.sqrt(weight_r * (1.0 - cosine) ** 2 + weight_q * relative)))
-
-
-def _triangle_areas(p: FloatArray, u: FloatArray, v: FloatArray) -> FloatArray:
-    """Areas of the triangles (p_k, u_k, v_k), shape (K, D) each, in any D >= 2:
-    ``½ ‖e ∧ f‖`` with ``e = u − p``, ``f = v − p``, i.e. ``½ sqrt(Σ_{i<j} (e_i f_j −
-    e_j f_i)²)`` (Lagrange's identity for ``‖e‖²‖f‖² − (eᵀf)²``, without its cancellation
-    for thin triangles)."""
-    e, f = u - p, v - p
-    first, second = np.triu_indices(p.shape[1], 1)
-    wedge = e[:, first] * f[:, second] - e[:, second] * f[:, first]
-    return 0.5 * np.sqrt(np.einsum("ij,ij->i", wedge, wedge))
-
-
-def swept_error_area(reproduction: ArrayLike | Demonstration,
-                     demonstration: ArrayLike | Demonstration) -> float:
-    """Swept error area, SEA (Khansari-Zadeh & Billard 2014): the area between a
-    reproduction and the demonstration it reproduces.
-
-    The reproduction ``x̂`` (T', D) is first resampled to the demonstration's ``T``
-    samples *by index* (the paper pairs points of equal time index): linear interpolation
-    at the fractional indices ``k (T' − 1) / (T − 1)``, ``k = 0 … T − 1``, per dimension
-    (no resampling when T' = T). Then::
-
-        SEA = Σ_{k=0}^{T−2} A(x_k, x_{k+1}, x̂_{k+1}, x̂_k)
-
-    where ``A`` is the area of the quadrilateral, computed as the two triangles
-    (x_k, x_{k+1}, x̂_{k+1}) and (x_k, x̂_{k+1}, x̂_k), so it works in any D >= 2 (for a
-    non-planar quadrilateral in D >= 3, the area of that folded surface). For a quadrilateral
-    that crosses itself (the curves intersect between k and k + 1) the two triangles are
-    summed, which over-estimates the enclosed area slightly. 0 for identical curves.
-
-    Khansari-Zadeh, S. M. and Billard, A. (2014), "Learning control Lyapunov function to
-    ensure stability of dynamical system-based robot reaching motions", Robotics and
-    Autonomous Systems 62(6), 752–765.
-
-    Parameters
-    ----------
-    reproduction : array_like, shape (T', D), or Demonstration
-        The model's trajectory from the demonstration's start, T' >= 1 samples.
-    demonstration : array_like, shape (T, D), or Demonstration
-        The demonstrated positions, T >= 2 samples.
-
-    Returns
-    -------
-    float
-        Area, in the positions' unit squared (m² for Cartesian positions).
-
-    Raises
-    ------
-    ValueError
-        If D < 2 (an area needs a plane: for one dimension compare with :func:`rmse` or
-        :func:`dtw_distance`), the dimensions differ, the demonstration has fewer than 2
-        samples, or a value is NaN or inf.
-    """
-    x_hat = _as_path("reproduction", reproduction)
-    x = _as_path("demonstration", demonstration)
-    if x_hat.shape[1] != x.shape[1]:
-        raise ValueError(
-            f"reproduction has {x_hat.shape[1]} dimensions but demonstration has {x.shape[1]}"
-        )
-    if x.shape[1] < 2:
-        raise ValueError(
-            "swept_error_area needs D >= 2 dimensions (an area), got D = 1 for reproduction "
-            "and demonstration"
-        )
-    n = x.shape[0]
-    if n < 2:
-        raise ValueError(f"demonstration has {n} sample: SEA needs T >= 2")
-    if x_hat.shape[0] != n:
-        source = np.arange(x_hat.shape[0], dtype=float)
-        target = np.linspace(0.0, x_hat.shape[0] - 1.0, n)
-        x_hat = np.column_stack([np.interp(target, source, column) for column in x_hat.T])
-    first = _triangle_areas(x[:-1], x[1:], x_hat[1:])
-    second = _triangle_areas(x[:-1], x_hat[1:], x_hat[:-1])
-    return float(np.sum(first) + np.sum(second))
 
 
 #: Short alias of :func:`dtw_distance`.
