@@ -60,6 +60,7 @@ setup(
             "sim_robot = lfd_ros.nodes.sim_robot:main",
             "teleop_mapping = lfd_ros.nodes.teleop_mapping:main",
             "scripted_human = lfd_ros.nodes.scripted_human:main",
+            "recorder = lfd_ros.nodes.recorder:main",
         ],
     },
 )

@@ -38,3 +38,4 @@ learner:
     robot_description_topic: /robot_description  # std_msgs/String URDF for robot: robot_description
     output_path: ""          # also write the model JSON here
     fit_on_start: true
+    refit_on_recorded: ""    # std_msgs/String topic of recorded bag paths, e.g. /recorder/recorded: add each to bag_paths and fit again ("" = off)

@@ -31,6 +31,7 @@ from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 from lfd_ros.nodes import (
     generator_parameters,
     learner,
+    recorder,
     scripted_human,
     sim_robot,
     teleop_parameters,
@@ -48,6 +49,7 @@ from lfd_ros.nodes.parameters import (
     each_at_least,
     in_range,
 )
+from lfd_ros.nodes.recorder import RecorderNode
 from lfd_ros.nodes.scripted_human import ScriptedHumanNode
 from lfd_ros.nodes.sim_robot import SimRobotNode
 from lfd_ros.nodes.teleop_mapping import TeleopMappingNode
@@ -62,6 +64,7 @@ NODES: dict[str, tuple[Any, tuple[Spec, ...]]] = {
     "teleop_mapping": (TeleopMappingNode, teleop_parameters.SPECS),
     "scripted_human": (ScriptedHumanNode, scripted_human.SPECS),
     "managed_generator": (ManagedGeneratorNode, generator_parameters.SPECS),
+    "recorder": (RecorderNode, recorder.SPECS),
 }
 
 #: A table entry whose node is named (and configured) as another: the managed generator
@@ -87,6 +90,7 @@ EXAMPLE_VALUES = {
                        "slave_lower", "slave_upper", "ki", "coupling_damping", "max_force"},
     "scripted_human": {"joint_names", "reference_times", "reference_positions",
                        "slave_joints", "slave_sign", "slave_offset"},
+    "recorder": {"topics"},  # a robot's joint states
 }
 
 NUMBER = r"-?(?:\d+(?:\.\d*)?(?:e-?\d+)?|inf)"

@@ -28,7 +28,7 @@ flag and one learner parameter, so they must agree on its type and default.
 
 >>> from lfd_ros.models import registry
 >>> registry.model_names()
-('dmp', 'cartesian_dmp', 'seds', 'gmr', 'jtds', 'assistance')
+('dmp', 'cartesian_dmp', 'seds', 'gmr', 'jtds', 'assistance', 'lpvds')
 >>> registry.get("seds").defaults()
 {'n_components': 5, 'k_selection': 'reproduction', 'objective': 'mse'}
 """

@@ -38,6 +38,7 @@ NODES = {
     "sim_robot": "lfd_ros.nodes.sim_robot",
     "teleop_mapping": "lfd_ros.nodes.teleop_mapping",
     "scripted_human": "lfd_ros.nodes.scripted_human",
+    "recorder": "lfd_ros.nodes.recorder",
 }
 _PR_SET_PDEATHSIG = 1
 

@@ -20,6 +20,13 @@ reliable + transient-local QoS and depth 1, so a generator started later still g
 After it, the fit's summary (:meth:`FitResult.summary` as JSON: model, demonstrations,
 ``fit_time_s``, reproduction error …) is published on ``~/summary`` (``std_msgs/String``),
 latched the same way.
+
+``refit_on_recorded`` (e.g. ``/recorder/recorded``, the :mod:`lfd_ros.nodes.recorder`
+node's announcements): each bag path received there is added to ``bag_paths`` (unless a
+listed path or folder already holds it) and a fit runs again, the same way as ``~/fit``
+(a path arriving during a fit: one more fit after it), so "teach, teach, teach, run" needs
+no restart. With the recorder's bags ``split: marker`` and ``marker_topic:
+/demonstration_active`` cut each bag at its markers.
 """
 
 from __future__ import annotations
@@ -28,10 +35,12 @@ import dataclasses
 import json
 import threading
 import warnings
+from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -52,6 +61,11 @@ STRINGS = Parameter.Type.STRING_ARRAY
 FROM_TOPIC = "robot_description"
 #: s a fit waits for a robot description that has not arrived yet.
 DESCRIPTION_WAIT = 30.0
+#: ``refit_on_recorded``: as the recorder's ``~/recorded`` (the last 10 bags, also to a
+#: learner started later).
+RECORDED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def model_specs() -> tuple[Spec, ...]:
@@ -101,6 +115,9 @@ SPECS = (
          "URDF, used when robot is 'robot_description'", read_only=True),
     Spec("output_path", "", "also write the model JSON here ('' = only publish)"),
     Spec("fit_on_start", True, "fit at start when bag_paths is set"),
+    Spec("refit_on_recorded", "", "std_msgs/String topic of recorded bag paths (e.g. "
+         "/recorder/recorded): add each to bag_paths and fit again ('' = off)",
+         read_only=True),
 )
 
 
@@ -141,8 +158,10 @@ class LearnerNode(Node):
         )
         self._publisher = self.create_publisher(String, "~/model", MODEL_QOS)
         self._summary_publisher = self.create_publisher(String, "~/summary", MODEL_QOS)
-        self._wake = self.create_guard_condition(lambda: None)
+        self._wake = self.create_guard_condition(self._refit_if_pending)
         self._busy = threading.Lock()
+        #: A recorded bag arrived while a fit was running: fit again after it.
+        self._refit_pending = False
         self.last_result: FitResult | None = None
         self.create_service(Trigger, "~/fit", self._on_fit)
         self._description: str | None = None
@@ -150,6 +169,9 @@ class LearnerNode(Node):
         self._description_topic = self.resolve_topic_name(values["robot_description_topic"])
         self.create_subscription(String, self._description_topic, self._on_description,
                                  MODEL_QOS)
+        if values["refit_on_recorded"]:
+            self.create_subscription(String, values["refit_on_recorded"], self._on_recorded,
+                                     RECORDED_QOS)
         if values["bag_paths"] and values["fit_on_start"]:
             self._start_fit(Future())
 
@@ -173,6 +195,29 @@ class LearnerNode(Node):
         if first:
             self.get_logger().info(f"robot description received on {self._description_topic} "
                                    f"({size} bytes)")
+
+    def _on_recorded(self, msg: String) -> None:
+        """A bag path from ``refit_on_recorded``: into ``bag_paths``, then a fit."""
+        path = msg.data.strip()
+        if not path:
+            return
+        paths = list(current_values(self, SPECS)["bag_paths"])
+        bag = Path(path).expanduser().resolve()
+        held = any(Path(p).expanduser().resolve() in (bag, *bag.parents) for p in paths)
+        if not held:
+            result = self.set_parameters([Parameter("bag_paths", STRINGS, [*paths, path])])[0]
+            if not result.successful:
+                self.get_logger().error(f"recorded bag {path} refused: {result.reason}")
+                return
+        self.get_logger().info(f"recorded bag {path}: fitting again"
+                               + ("" if not held else " (bag_paths already holds it)"))
+        self._refit_pending = True
+        self._refit_if_pending()
+
+    def _refit_if_pending(self) -> None:
+        """(Executor thread; also the wake after every fit.) Start the pending refit."""
+        if self._refit_pending and self._start_fit(Future()):
+            self._refit_pending = False
 
     def _config(self) -> FitConfig:
         """The fit's configuration; ``robot: robot_description`` replaced by the URDF

@@ -90,12 +90,14 @@ class RecordedTopic:
     class and its type name (``sensor_msgs/msg/JointState``); the message starts with a
     ``std_msgs/Header``. A ``required`` topic (the arms' states) must have delivered a
     message before a recording may start; an optional one (a contact wrench) only when it
-    has a publisher."""
+    has a publisher. ``restamp`` False: a message that does not start with a header
+    (``tf2_msgs/TFMessage``) is recorded as it came, only its bag time is its arrival."""
 
     name: str
     message_class: Any
     msgtype: str
     required: bool = True
+    restamp: bool = True
 
 
 @dataclass
@@ -254,7 +256,8 @@ class DemonstrationRecorder:
                 return
             window.heard.add(topic.name)
             window.stream.put_serialized(topic.name, topic.msgtype, received,
-                                         _restamped(bytes(data), received))
+                                         _restamped(bytes(data), received) if topic.restamp
+                                         else bytes(data))
 
     # ----------------------------------------------------------------- recording
 
