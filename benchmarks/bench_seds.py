@@ -491,6 +491,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=1,
                         help="test protocol: seeds 0..N-1 per split (random_state of every "
                              "model: k-means++ seeding, the PC-GMM sampler)")
+    parser.add_argument("--json", type=Path, default=None,
+                        help="test protocol: also write every (model, shape, split, seed) "
+                             "record to this file")
     parser.add_argument("--jobs", type=int, default=1,
                         help="test protocol: shapes in parallel processes (fit times are "
                              "then taken with the cores shared)")
@@ -510,9 +513,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.select_k or args.n_init != 1 or args.direction_weight is not None or args.png:
             parser.error("--select-k, --n-init, --direction-weight and --png belong to the "
                          "training protocol")
-        run_test_protocol(shapes, (args.objectives or "mse").split(","), args.n_components,
-                          args.models.split(","), args.splits, args.seeds, args.sub_sample,
-                          args.jobs, args.per_shape)
+        records = run_test_protocol(shapes, (args.objectives or "mse").split(","),
+                                    args.n_components, args.models.split(","), args.splits,
+                                    args.seeds, args.sub_sample, args.jobs, args.per_shape)
+        if args.json is not None:
+            import json
+
+            args.json.write_text(json.dumps(records, indent=1))
+            print(f"wrote {args.json}")
         return 0
     objectives = (args.objectives or "mse,likelihood").split(",")
     k = args.n_components

@@ -51,21 +51,29 @@ of positions and velocities), which leaves the constraint set unchanged because 
 scaling preserves ``A + Aᵀ ≺ 0``; ε and δ are in those units.
 
 **Initial guess**: EM on the scaled joint data (k-means++ or DBSCAN initialisation, see
-:mod:`lfd_ros.models.gmm`) gives π, μ_x, Σ_x; the ``A_k`` are the joint least-squares fit
-of ``ẋ_n ≈ Σ_k h_k(x_n) A_k x_n`` for those gates *under the constraint*
-``A_k + A_kᵀ ⪯ −2ε I`` — a convex problem, solved by accelerated projected gradient
-(:func:`_stable_least_squares`) from the unconstrained solution projected onto the stable
-set (the eigenvalues of the symmetric part clipped to ``≤ −2ε``, the skew part kept). The
-projection alone, the initial guess of earlier versions, can be far from the constrained
-optimum: on 3-D reaches (``lfd_ros.data.synthetic.reach_3d``, the reach_3d bag) at K = 12
-it started L-BFGS-B at objectives of 28–311 (scaled units; the zero field scores D + λ = 4)
-and ended 1000 iterations at 0.43–17; from the constrained solution they start below 1
-and end at 0.39–0.61. On LASA (K = 5) it lowers the benchmark's RMSE from 3.98 to 3.93
-mm/s, e-dot unchanged. The likelihood objective starts from the projection, as before:
-from the constrained solution its fits end in the same optimum on 18 of the 26 LASA
-shapes and a worse one on Khamesh. ``C_k`` is the responsibility-weighted covariance of
-the residuals ``ẋ − A_k x``. For ``"mse"``, the stored ``C_k`` (which the objective does
-not see) is that of the final residuals weighted by ``h_k``.
+:mod:`lfd_ros.models.gmm`) gives π, μ_x, Σ_x. For ``"mse"`` the ``A_k`` are the joint
+least-squares fit of ``ẋ_n ≈ Σ_k h_k(x_n) A_k x_n`` for those gates *under the
+constraint* ``½ (A_k + A_kᵀ) ⪯ −4ε I`` — a convex problem, solved by accelerated projected
+gradient (:func:`_stable_least_squares`) from the unconstrained solution projected onto
+that set (the eigenvalues of the symmetric part clipped, the skew part kept). For
+``"likelihood"`` they are that projection alone, onto ``½ (A_k + A_kᵀ) ⪯ −2ε I``, which
+was the initial guess of both objectives until the constrained solve replaced it for mse.
+The projection can be far from the constrained optimum: on 3-D reaches
+(``lfd_ros.data.synthetic.reach_3d``, the reach_3d bag) at K = 12 it started L-BFGS-B at
+objectives of 28–311 (scaled units; the zero field scores D + λ = 4), and 1000 iterations
+ended at 0.40–11.9; from the constrained solution they start below 1 and end at
+0.41–0.60. On LASA (K = 5, ``benchmarks/bench_seds.py``, ``docs/seds.md``) the training
+RMSE went from 3.98 to 3.90 mm/s, e-dot 0.068 and reaching 100 % unchanged, and the test
+protocol (3 splits × 3 seeds) gives RMSE 5.92 mm/s and e-dot 0.105 from either initial
+guess, every test start reaching the target. The bound 4ε rather than 2ε was measured:
+with 2ε the test protocol's RMSE was a little lower (5.69), but the field of one Leaf_1
+split contracted so slowly that its reproductions did not reach the target in time; with
+4ε every reproduction did, in both protocols. For the likelihood objective the constrained
+solution was measured as well: its fits end in the same optimum as from the projection on
+18 of the 26 LASA shapes, and in a worse one on Khamesh. ``C_k`` is the
+responsibility-weighted covariance of the residuals ``ẋ − A_k x``. For ``"mse"``, the
+stored ``C_k`` (which the objective does not see) is that of the final residuals weighted
+by ``h_k``.
 
 **Certificate**: after every fit (and on loading), ``A_k = Σ_ẋx^k (Σ_x^k)⁻¹`` is recomputed
 from the stored covariances — the matrices the velocity field then uses — and
@@ -171,9 +179,12 @@ _LOGIT_BOUNDS = (-30.0, 30.0)
 _LOG_2PI = float(np.log(2.0 * np.pi))
 _DIRECTION_ETA = 1e-3
 #: log of the smallest weight computed by :func:`_exp_weights` (e^−40 ≈ 4e-18).
+_LOG_WEIGHT_FLOOR = -40.0
 #: Largest number of FISTA steps of the initial guess (:func:`_stable_least_squares`).
 _INIT_MAX_ITER = 300
-_LOG_WEIGHT_FLOOR = -40.0
+#: The mse initial guess constrains every ``½ (A_k + A_kᵀ) ⪯ −_INIT_MARGIN ε I`` (measured:
+#: module docstring, "Initial guess").
+_INIT_MARGIN = 4.0
 
 
 def stability_certificate(a: FloatArray) -> FloatArray:
@@ -435,10 +446,13 @@ class _Problem:
         theta[lay.slices["lx"]] = _bounded_log_diag(lay, np.linalg.cholesky(sigma_x))
         log_gate, *_ = self.gates(theta)
         h = _softmax_rows(log_gate).T
-        # "mse": the constrained least-squares solution; "likelihood": its starting point,
-        # the projected unconstrained one (module docstring, "Initial guess")
-        a = _stable_least_squares(self.X, self.V, h, 2.0 * self.eps,
-                                  0 if lay.likelihood else _INIT_MAX_ITER)
+        # "mse": the constrained least-squares solution (symmetric parts ⪯ −4ε I);
+        # "likelihood": the projected unconstrained one, ⪯ −2ε I (module docstring,
+        # "Initial guess")
+        if lay.likelihood:
+            a = _stable_least_squares(self.X, self.V, h, 2.0 * self.eps, 0)
+        else:
+            a = _stable_least_squares(self.X, self.V, h, _INIT_MARGIN * self.eps)
         sym = -0.5 * (a + np.swapaxes(a, 1, 2)) - self.eps * self.eye
         w, q = np.linalg.eigh(sym)
         b = q * np.sqrt(np.maximum(w, 0.0))[:, None, :]
@@ -512,8 +526,9 @@ def _stable_least_squares(x: FloatArray, v: FloatArray, h: FloatArray, margin: f
     ``1/λ_max`` of the (KD × KD) Gram matrix, and :func:`_project_stable` is the exact
     Frobenius projection onto the set (the symmetric and skew parts are orthogonal, and
     clipping the eigenvalues projects the symmetric part). It starts from the projected
-    unconstrained solution — the initial guess of earlier versions, which on 3-D reaches
-    left initial objectives of 30–300 (scaled units) where this gives below 1 — and
+    unconstrained solution — the initial guess of earlier versions (and still of the
+    likelihood objective), which on 3-D reaches left initial objectives of 28–311 (scaled
+    units) where this gives below 1 — and
     stops after ``max_iter`` steps or when a step moves A by less than 1e-9 of its norm
     (30–100 steps on LASA, a few ms). ``max_iter = 0`` returns that starting point.
     """
