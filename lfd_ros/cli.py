@@ -377,9 +377,10 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate", help="sweep a hyperparameter (the reference paper's Figs. 1-4): "
         "sweep.csv, sweep.json and plots",
         description="Sweep the number of RBFs of a DMP or the number of Gaussians K of a "
-        "SEDS/GMR model: for each setting, fit on all demonstrations, reproduce from each "
-        "demonstration's start, and record DTW distance, fit and rollout time (and, for "
-        "dynamical systems, velocity RMSE, e-dot, swept error area, BIC, certificate). "
+        "SEDS/GMR/LPV-DS model (LPV-DS: its em mixture): for each setting, fit on all "
+        "demonstrations, reproduce from each demonstration's start, and record DTW "
+        "distance, fit and rollout time (and, for dynamical systems, velocity RMSE, e-dot, "
+        "swept error area, BIC, certificate). "
         "JT-DS: K x the embedding dimension, fitted on 60% of the demonstrations and "
         "scored on the other 40% (joint-velocity RMSE, DTW, task-space target error). "
         "Writes sweep.csv, sweep.json and PNG plots to --output. Exits 0 when at least one "
@@ -396,8 +397,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="number of log-spaced RBF counts (duplicates removed) "
                        "(default: 25)")
     group.add_argument("--k", metavar="LOW:HIGH",
-                       help="seds, gmr, jtds: range of K, every integer (default: 1:12; "
-                       "jtds 1:6)")
+                       help="seds, gmr, lpvds, jtds: range of K, every integer (default: "
+                       "1:12; jtds 1:6)")
     group.add_argument("--embedding-dimension", dest="embedding_dimension_range",
                        metavar="LOW:HIGH",
                        help="jtds: range of the embedding dimension (coordinates kept), every "

@@ -54,6 +54,7 @@ __all__ = [
     "DynamicalSystemModel",
     "as_demonstration_set",
     "demo_velocities",
+    "load_header",
     "prepare_ds_data",
     "safe_step",
 ]
@@ -286,6 +287,38 @@ class DynamicalSystemModel(MotionModel):
         self.dt_ = data.dt
         self.duration_ = data.duration
 
+    def _check_hyperparameters(self) -> None:
+        """Raise ValueError naming a bad hyperparameter (subclasses check theirs too)."""
+        self._check_time_constant()
+
+    def _prepared(self, demos: DemonstrationSet | Demonstration | Iterable[Demonstration]
+                  ) -> DSData:
+        """The hyperparameters checked, then ``demos`` prepared for the fit
+        (:func:`prepare_ds_data` with the model's ``shift_to_target`` and ``trim_speed``)."""
+        self._check_hyperparameters()
+        return prepare_ds_data(demos, shift_to_target=self.shift_to_target,  # type: ignore[attr-defined]
+                               trim_speed=self.trim_speed)  # type: ignore[attr-defined]
+
+    def _model_dict(self, **fields: Any) -> dict[str, Any]:
+        """The model file's dict: ``type``, ``version``, hyperparameters, the DS state and
+        ``fields`` (the subclass's fitted arrays, as lists)."""
+        return {"type": self.TYPE, "version": self.VERSION,  # type: ignore[attr-defined]
+                "hyperparameters": self._hyperparameters(), **self._ds_dict(), **fields}
+
+    def _mixture_lists(self) -> dict[str, Any]:
+        """``priors``, ``means`` and ``covariances`` of a mixture model, as lists."""
+        return {"priors": self.priors_.tolist(), "means": self.means_.tolist(),  # type: ignore[attr-defined]
+                "covariances": self.covariances_.tolist()}  # type: ignore[attr-defined]
+
+    @classmethod
+    def _loaded(cls, data: Any) -> Any:
+        """A model of this class from a model file's header and DS state (its
+        hyperparameters checked); the subclass loads its arrays."""
+        model = cls(**load_header(data, cls.TYPE, cls.VERSION, cls().__dict__))  # type: ignore[attr-defined]
+        model._check_hyperparameters()
+        model._load_ds_dict(data)
+        return model
+
     def _check_time_constant(self) -> None:
         tau = self.goal_time_constant
         if not isinstance(tau, (int, float)) or not math.isfinite(tau) or tau < 0:
@@ -406,3 +439,20 @@ def _field_of(data: dict[str, Any], key: str) -> Any:
     if key not in data:
         raise ValueError(f"{key}: missing from the model dict")
     return data[key]
+
+
+def load_header(data: Any, kind: str, version: int, defaults: dict[str, Any]) -> dict[str, Any]:
+    """Checked ``type``/``version``; the hyperparameters as keyword arguments."""
+    if not isinstance(data, dict):
+        raise ValueError(f"model dict: expected a dict, got {type(data).__name__}")
+    if data.get("type") != kind:
+        raise ValueError(f"type: expected {kind!r}, got {data.get('type')!r}")
+    if data.get("version") != version:
+        raise ValueError(f"version: expected {version}, got {data.get('version')!r}")
+    hyper = data.get("hyperparameters")
+    if not isinstance(hyper, dict):
+        raise ValueError("hyperparameters: must be a dict")
+    unknown = sorted(set(hyper) - set(defaults))
+    if unknown:
+        raise ValueError(f"hyperparameters: unknown {', '.join(unknown)}")
+    return hyper

@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
-from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
+from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel
 from lfd_ros.models.gmm import GaussianMixture, InitMethod
 
 FloatArray = NDArray[np.float64]
@@ -325,10 +325,7 @@ class GMRDynamics(DynamicalSystemModel):
             Too few samples for K, demonstrations not ending together without
             ``shift_to_target``, a still demonstration, or a bad hyperparameter.
         """
-        self._check_time_constant()
-        data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
-                               trim_speed=self.trim_speed)
-        self._fit_data(data)
+        self._fit_data(self._prepared(demos))
         return self
 
     def _fit_data(self, data: DSData) -> None:
@@ -360,43 +357,16 @@ class GMRDynamics(DynamicalSystemModel):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict: type "gmr", version, hyperparameters, mixture, DS state."""
-        return {
-            "type": self.TYPE,
-            "version": self.VERSION,
-            "hyperparameters": self._hyperparameters(),
-            **self._ds_dict(),
-            "priors": self.priors_.tolist(),
-            "means": self.means_.tolist(),
-            "covariances": self.covariances_.tolist(),
-        }
+        return self._model_dict(**self._mixture_lists())
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> GMRDynamics:
         """Inverse of :meth:`to_dict`; ValueError naming the bad field."""
-        model = cls(**_load_header(data, cls.TYPE, cls.VERSION, cls().__dict__))
-        model._check_time_constant()
-        model._load_ds_dict(data)
+        model: GMRDynamics = cls._loaded(data)
         p, m, c = _mixture_fields(data)
         model.gmm_ = None
         model._set_mixture(p, m, c)
         return model
-
-
-def _load_header(data: Any, kind: str, version: int, defaults: dict[str, Any]) -> dict[str, Any]:
-    """Checked ``type``/``version``; the hyperparameters as keyword arguments."""
-    if not isinstance(data, dict):
-        raise ValueError(f"model dict: expected a dict, got {type(data).__name__}")
-    if data.get("type") != kind:
-        raise ValueError(f"type: expected {kind!r}, got {data.get('type')!r}")
-    if data.get("version") != version:
-        raise ValueError(f"version: expected {version}, got {data.get('version')!r}")
-    hyper = data.get("hyperparameters")
-    if not isinstance(hyper, dict):
-        raise ValueError("hyperparameters: must be a dict")
-    unknown = sorted(set(hyper) - set(defaults))
-    if unknown:
-        raise ValueError(f"hyperparameters: unknown {', '.join(unknown)}")
-    return hyper
 
 
 def _mixture_fields(data: dict[str, Any]) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -49,9 +49,9 @@ from numpy.typing import NDArray
 from lfd_ros.data.demonstration import Demonstration, DemonstrationSet
 from lfd_ros.errors import ConvergenceWarning
 from lfd_ros.models.clustering import kmeans
-from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel, prepare_ds_data
+from lfd_ros.models.dynamical_system import DSData, DynamicalSystemModel
 from lfd_ros.models.gmm import GaussianMixture, PointResponsibilities
-from lfd_ros.models.gmr import _check_k, _load_header, check_mixture, fit_stride
+from lfd_ros.models.gmr import _check_k, check_mixture, fit_stride
 from lfd_ros.models.lpv_fit import (
     LinearSystemsProgram,
     fit_lyapunov_matrix,
@@ -215,10 +215,7 @@ class LPVDS(DynamicalSystemModel):
             Too few samples for K, demonstrations not ending together without
             ``shift_to_target``, a still demonstration, or a bad hyperparameter.
         """
-        self._check_hyperparameters()
-        data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
-                               trim_speed=self.trim_speed)
-        self._fit_data(data)
+        self._fit_data(self._prepared(demos))
         return self
 
     def _fit_data(self, data: DSData) -> None:
@@ -344,26 +341,18 @@ class LPVDS(DynamicalSystemModel):
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict: type "lpvds", version, hyperparameters, mixture, A, P and the
         certificate."""
-        return {
-            "type": self.TYPE,
-            "version": self.VERSION,
-            "hyperparameters": self._hyperparameters(),
-            **self._ds_dict(),
-            "priors": self.priors_.tolist(),
-            "means": self.means_.tolist(),
-            "covariances": self.covariances_.tolist(),
-            "A": self.A_.tolist(),
-            "lyapunov_matrix": self.lyapunov_matrix_.tolist(),
-            "certificate": self.certificate_.tolist(),
-        }
+        return self._model_dict(
+            **self._mixture_lists(),
+            A=self.A_.tolist(),
+            lyapunov_matrix=self.lyapunov_matrix_.tolist(),
+            certificate=self.certificate_.tolist(),
+        )
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LPVDS:
         """Inverse of :meth:`to_dict`. The certificate is recomputed from A and P;
         ValueError (naming the field) when it fails or a field is malformed."""
-        model = cls(**_load_header(data, cls.TYPE, cls.VERSION, cls().__dict__))
-        model._check_hyperparameters()
-        model._load_ds_dict(data)
+        model: LPVDS = cls._loaded(data)
         arrays = {}
         for key in ("priors", "means", "covariances", "A", "lyapunov_matrix", "certificate"):
             if key not in data:

@@ -133,7 +133,6 @@ from lfd_ros.models.gmm import (
 from lfd_ros.models.gmr import (
     GaussianMixtureRegression,
     _check_k,
-    _load_header,
     _mixture_fields,
     fit_stride,
 )
@@ -781,10 +780,7 @@ class SEDS(DynamicalSystemModel):
             numerically singular (the message says what to change), or a bad
             hyperparameter.
         """
-        self._check_hyperparameters()
-        data = prepare_ds_data(demos, shift_to_target=self.shift_to_target,
-                               trim_speed=self.trim_speed)
-        self._fit_data(data)
+        self._fit_data(self._prepared(demos))
         return self
 
     def _all_scaled_samples(
@@ -1002,24 +998,14 @@ class SEDS(DynamicalSystemModel):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict: type "seds", version, hyperparameters, mixture, certificate."""
-        return {
-            "type": self.TYPE,
-            "version": self.VERSION,
-            "hyperparameters": self._hyperparameters(),
-            **self._ds_dict(),
-            "priors": self.priors_.tolist(),
-            "means": self.means_.tolist(),
-            "covariances": self.covariances_.tolist(),
-            "certificate": self.certificate_.tolist(),
-        }
+        return self._model_dict(**self._mixture_lists(),
+                                certificate=self.certificate_.tolist())
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SEDS:
         """Inverse of :meth:`to_dict`. The certificate is recomputed from the covariances;
         ValueError (naming the field) when it fails or a field is malformed."""
-        model = cls(**_load_header(data, cls.TYPE, cls.VERSION, cls().__dict__))
-        model._check_hyperparameters()
-        model._load_ds_dict(data)
+        model: SEDS = cls._loaded(data)
         if "certificate" not in data:
             raise ValueError("certificate: missing from the model dict")
         p, m, c = _mixture_fields(data)
