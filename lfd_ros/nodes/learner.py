@@ -147,6 +147,10 @@ def config_from_parameters(values: dict[str, Any]) -> FitConfig:
     )
 
 
+#: s a node being destroyed waits for a fit under way.
+FIT_JOIN_TIMEOUT = 120.0
+
+
 class LearnerNode(Node):
     """Fits models from bags; see the module docstring for its interface."""
 
@@ -275,8 +279,18 @@ class LearnerNode(Node):
                 except Exception:  # the node was destroyed meanwhile: nobody awaits it
                     pass
 
-        threading.Thread(target=work, name="lfd_fit", daemon=True).start()
+        self._fit_thread = threading.Thread(target=work, name="lfd_fit", daemon=True)
+        self._fit_thread.start()
         return True
+
+    def destroy_node(self) -> None:
+        """Wait for a fit under way (it publishes and logs through this node: destroying a
+        node while another thread publishes or logs through it crashed rclpy), then
+        destroy the node."""
+        thread = getattr(self, "_fit_thread", None)
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(timeout=FIT_JOIN_TIMEOUT)
+        super().destroy_node()
 
     async def _on_fit(
         self, request: Trigger.Request, response: Trigger.Response

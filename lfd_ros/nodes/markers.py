@@ -163,9 +163,10 @@ class MarkerPublisher:
             self.publish_static(*self._redraw, planned=self.scene)
 
     def close(self) -> None:
-        """Stop the worker (a read under way finishes on its own)."""
+        """Stop the worker: a waiting read is dropped, one under way is waited for (it logs
+        through the node, which must not be destroyed meanwhile)."""
         if self._reader is not None:
-            self._reader.shutdown(wait=False, cancel_futures=True)
+            self._reader.shutdown(wait=True, cancel_futures=True)
             self._reader = None
 
     def publish_static(self, model: MotionModel | None, control: ControlStep | None,

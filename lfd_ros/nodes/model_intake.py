@@ -56,6 +56,10 @@ Prepared = TypeVar("Prepared")
 _PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
+#: s the intake's threads are waited for when it closes (each logs through the node).
+JOIN_TIMEOUT = 10.0
+
+
 class ModelIntake(Generic[Prepared]):
     """The models of ``topic`` for ``node``, received in a child process and prepared on a
     worker thread; see the module docstring.
@@ -103,6 +107,7 @@ class ModelIntake(Generic[Prepared]):
         self._closing = False
         self._max_bytes = int(max_bytes)
         self._files: list[subprocess.Popen[bytes]] = []
+        self._file_threads: list[threading.Thread] = []
         shorten_switch_interval()
         self._env = {**os.environ,
                      "PYTHONPATH": os.pathsep.join(filter(None, (
@@ -126,8 +131,11 @@ class ModelIntake(Generic[Prepared]):
         """(Any thread; returns at once.) Read, parse and check the model file ``path`` in
         a one-shot child, prepare it on a thread of its own and hand it to the tick like a
         model from the topic; a refusal is logged (the running model stays)."""
-        threading.Thread(target=self._load_file, args=(path,), daemon=True,
-                         name=f"{self._name}_model_file").start()
+        thread = threading.Thread(target=self._load_file, args=(path,), daemon=True,
+                                  name=f"{self._name}_model_file")
+        with self._lock:
+            self._file_threads = [t for t in self._file_threads if t.is_alive()] + [thread]
+        thread.start()
 
     # ------------------------------------------------------------ control thread
 
@@ -265,6 +273,10 @@ class ModelIntake(Generic[Prepared]):
             readers = list(self._files)
         for reader in readers:  # file readers still at work
             reader.kill()
+        with self._lock:
+            file_threads = list(self._file_threads)
+        for thread in file_threads:  # they log through the node: done before it goes
+            thread.join(timeout=JOIN_TIMEOUT)
         child = self._child
         if child is None:
             return
@@ -283,6 +295,9 @@ class ModelIntake(Generic[Prepared]):
                 child.kill()
                 child.wait()
         assert self._thread is not None
-        self._thread.join(timeout=2.0)  # the child's end of file ends it
+        # The child's end of file ends it. It logs through the node, so it must be done
+        # before the node is destroyed: rcl's rosout publisher of a node being destroyed
+        # while another thread logs through it crashed the process (CI, under load).
+        self._thread.join(timeout=JOIN_TIMEOUT)
         if child.stdout is not None and not self._thread.is_alive():
             child.stdout.close()
