@@ -310,6 +310,12 @@ class GeneratorNode(Node):
         self._close_workers()
         super().destroy_node()
 
+    def stop_background(self) -> None:
+        """Stop every thread that publishes or logs through this node (the harness calls it
+        on every node before it destroys any: rcl's rosout publisher of a node being
+        destroyed while another thread logs crashed the process)."""
+        self._close_workers()
+
     def _close_workers(self) -> None:
         """Stop the model intake (its receiver process), the view worker and the markers'
         reader."""

@@ -129,6 +129,13 @@ class RosHarness:
             shutdown = getattr(node, "on_exit", None)
             if callable(shutdown) and self.context.ok():
                 shutdown()
+        # No thread may log or publish through any node while one is destroyed (rcl's
+        # rosout publishers: a CI run crashed in rcl's node fini): every node's background
+        # threads stop first, then the nodes go.
+        for node in self.nodes:
+            stop = getattr(node, "stop_background", None)
+            if callable(stop):
+                stop()
         # Each node leaves the executor before it is destroyed, and the executor goes last:
         # destroying a node an executor still holds (a shut-down one included) crashed the
         # process once in rclpy's destroy_node (a segmentation fault, CI under load).

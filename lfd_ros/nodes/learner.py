@@ -283,13 +283,17 @@ class LearnerNode(Node):
         self._fit_thread.start()
         return True
 
-    def destroy_node(self) -> None:
-        """Wait for a fit under way (it publishes and logs through this node: destroying a
-        node while another thread publishes or logs through it crashed rclpy), then
-        destroy the node."""
+    def stop_background(self) -> None:
+        """Wait for a fit under way: it publishes and logs through this node, and
+        destroying a node while another thread publishes or logs through it crashed rclpy
+        (the harness calls this on every node before it destroys any)."""
         thread = getattr(self, "_fit_thread", None)
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=FIT_JOIN_TIMEOUT)
+
+    def destroy_node(self) -> None:
+        """Wait for a fit under way (:meth:`stop_background`), then destroy the node."""
+        self.stop_background()
         super().destroy_node()
 
     async def _on_fit(

@@ -302,12 +302,16 @@ class RecorderNode(Node):
                 "what was written so far is in its .writing/ folder")
         self._on_written_here()
 
-    def destroy_node(self) -> None:
-        """Finish the recording, stop the recorder's thread and node, then destroy this
-        node."""
+    def stop_background(self) -> None:
+        """Finish the recording and stop the recorder's thread and node (the harness calls
+        it on every node before it destroys any)."""
         recorder = getattr(self, "recorder", None)
         if recorder is not None:
             recorder.close(timeout=RECORDING_WRITE_TIMEOUT)
+
+    def destroy_node(self) -> None:
+        """:meth:`stop_background`, then destroy this node."""
+        self.stop_background()
         super().destroy_node()
 
 

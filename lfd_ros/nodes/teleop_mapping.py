@@ -405,9 +405,10 @@ class TeleopMappingNode(Node):
                 f"recording {self.recorder.path} not finished in {RECORDING_WRITE_TIMEOUT} s; "
                 "what was written so far is in its .writing/ folder")
 
-    def destroy_node(self) -> None:
+    def stop_background(self) -> None:
         """Finish the recording, stop the recorder's thread and node and the model intake
-        (its receiver process), then destroy this node."""
+        (its receiver process): every thread that logs through this node (the harness
+        calls it on every node before it destroys any)."""
         recorder = getattr(self, "recorder", None)  # None when construction failed early
         if recorder is not None:
             recorder.close(timeout=RECORDING_WRITE_TIMEOUT)
@@ -415,6 +416,10 @@ class TeleopMappingNode(Node):
         if intake is not None:
             intake.close()
             self._intake = None
+
+    def destroy_node(self) -> None:
+        """:meth:`stop_background`, then destroy this node."""
+        self.stop_background()
         super().destroy_node()
 
     def _slave_measurement(self) -> FloatArray | None:

@@ -361,7 +361,9 @@ class DemonstrationRecorder:
     def close(self, timeout: float) -> bool:
         """Finish a running recording (stop it, wait up to ``timeout`` s for its bag), then
         stop the recorder's thread and destroy its node; True when no bag is left
-        unfinished."""
+        unfinished. A second call only reports."""
+        if self._closing.is_set():
+            return self.wait(0.0)
         if self.recording:
             self.stop()
         written = self.wait(timeout)
