@@ -232,3 +232,14 @@ def test_lfd_fit_writes_a_certified_model_file(tmp_path, capsys) -> None:
         main(["fit", "bags/planar_c_shape", "--model", "lpvds", "--lyapunov", "sos"])
     assert refused.value.code == 2
     assert "--lyapunov: invalid choice: 'sos'" in capsys.readouterr().err
+
+
+def test_the_triangle_coordinates_round_trip_and_keep_inner_products() -> None:
+    from lfd_ros.models.psd_triangle import smat, svec
+
+    rng = np.random.default_rng(6)
+    for d in (1, 2, 3, 7):
+        a, b = rng.normal(size=(2, d, d))
+        a, b = a + a.T, b + b.T
+        assert np.allclose(smat(svec(a), d), a)
+        assert svec(a) @ svec(b) == pytest.approx(float(np.sum(a * b)))

@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-from lfd_ros.models.psd_triangle import svec, svec_identity, triangle_size
+from lfd_ros.models.psd_triangle import smat, svec, svec_identity, triangle_size
 
 __all__ = ["LinearSystems", "LinearSystemsProgram", "fit_linear_systems", "fit_lyapunov_matrix",
            "lyapunov_certificate", "refine_lyapunov_matrix"]
@@ -108,8 +108,6 @@ class LinearSystemsProgram:
         γ_k(x_n), rows summing to 1.
     positions, velocities : ndarray, shape (N, d)
         x_n relative to the target and ẋ_n.
-    weights : ndarray, shape (N,), optional
-        w_n of a weighted error ``Σ w_n ‖ẋ_n − f(x_n)‖²`` (normalised to mean 1).
     ridge : float
         ρ relative to the Hessian's mean diagonal (0: none).
 
@@ -120,7 +118,7 @@ class LinearSystemsProgram:
     """
 
     def __init__(self, posteriors: FloatArray, positions: FloatArray, velocities: FloatArray,
-                 *, weights: FloatArray | None = None, ridge: float = 1e-6) -> None:
+                 *, ridge: float = 1e-6) -> None:
         gamma = np.asarray(posteriors, dtype=np.float64)
         x = np.asarray(positions, dtype=np.float64)
         v = np.asarray(velocities, dtype=np.float64)
@@ -131,9 +129,6 @@ class LinearSystemsProgram:
         if not (np.isfinite(gamma).all() and np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError("posteriors, positions and velocities must be finite")
         k = gamma.shape[1]
-        if weights is not None:  # w_n ‖ẋ_n − f(x_n)‖²: each sample's terms times √w_n
-            root = np.sqrt(np.asarray(weights, dtype=np.float64) / np.mean(weights))[:, None]
-            gamma, v = gamma * root, v * root
         weighted = np.ascontiguousarray(
             (gamma[:, :, None] * x[:, None, :]).reshape(n, k * d))  # γ_nk x_n
         self._second = (weighted.T @ weighted / n).reshape(k, d, k, d)  # M_kl[b,c]
@@ -203,15 +198,13 @@ def fit_linear_systems(
     lyapunov: FloatArray,
     epsilon: float,
     *,
-    weights: FloatArray | None = None,
     ridge: float = 1e-6,
     tol: float = 1e-9,
     max_iter: int = 200,
 ) -> LinearSystems:
     """Solve the first program of the module docstring once
     (:class:`LinearSystemsProgram` and its :meth:`~LinearSystemsProgram.solve`)."""
-    program = LinearSystemsProgram(posteriors, positions, velocities, weights=weights,
-                                   ridge=ridge)
+    program = LinearSystemsProgram(posteriors, positions, velocities, ridge=ridge)
     return program.solve(lyapunov, epsilon, tol=tol, max_iter=max_iter)
 
 
@@ -337,10 +330,7 @@ def fit_lyapunov_matrix(
     p = np.asarray(solution.x[:m], dtype=np.float64)
     if not np.isfinite(p).all():
         return np.eye(d)
-    rows = [(i, j) for j in range(d) for i in range(j + 1)]
-    matrix = np.zeros((d, d))
-    for value, (i, j) in zip(p, rows):
-        matrix[i, j] = matrix[j, i] = value if i == j else value / np.sqrt(2.0)
+    matrix = smat(p, d)
     smallest = float(np.linalg.eigvalsh(matrix)[0])
     if not smallest > 0:
         return np.eye(d)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["svec", "svec_identity", "triangle_basis", "triangle_size"]
+__all__ = ["smat", "svec", "svec_identity", "triangle_basis", "triangle_size"]
 
 FloatArray = NDArray[np.float64]
 
@@ -47,6 +47,11 @@ def svec(matrices: FloatArray) -> FloatArray:
     rows, columns = np.array(_pairs(d)).T
     scale = np.where(rows == columns, 1.0, np.sqrt(2.0))
     return matrices[..., rows, columns] * scale
+
+
+def smat(vector: FloatArray, d: int) -> FloatArray:
+    """The symmetric matrix (d, d) whose ``svec`` is ``vector`` (d(d+1)/2,)."""
+    return (triangle_basis(d) @ np.asarray(vector, dtype=np.float64)).reshape(d, d)
 
 
 def svec_identity(d: int) -> FloatArray:
